@@ -1,0 +1,71 @@
+"""Batch simulator: the sensorimotor loop without ROS, vectorised over runs and seeded.
+
+Uses the very components the graph's nodes wrap (TruePlant, DelayedSensor,
+DelayKalmanFilter, FeedbackPolicy), in the graph's order, so that for the same configuration
+and seed both paths give the same numbers bit for bit.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cupball_plant.dynamics import TruePlant
+from cupball_plant.scenario import Scenario
+from cupball_sensor.sensing import DelayedSensor
+from estimator.kalman import DelayKalmanFilter
+from ofc_controller.kalman_lqg import LQGSolution
+from ofc_controller.policy import FeedbackPolicy
+from ofc_controller.problem import scenario_problem, solve_scenario
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """Arrays of one batch of runs, time axis second; stamps t = k dt.
+
+    x: (runs, N+1, 7) true states; y: (runs, N+1, k) observations; xhat: (runs, N+1, n_int)
+    present-state estimates; u: (runs, N, p) commands.
+    """
+
+    scenario: Scenario
+    x: np.ndarray
+    y: np.ndarray
+    xhat: np.ndarray
+    u: np.ndarray
+
+    @property
+    def t_s(self) -> np.ndarray:
+        return np.arange(self.x.shape[1]) * self.scenario.dt_s
+
+
+def simulate(sc: Scenario, runs: int, seed: int, gains: LQGSolution | None = None) -> Rollout:
+    """Simulate ``runs`` stochastic runs of ``sc`` with the OFC controller."""
+    if not (isinstance(runs, int) and runs >= 1):
+        raise ValueError(f"runs = {runs!r}: expected a positive integer")
+    gains = gains if gains is not None else solve_scenario(sc)
+    problem = scenario_problem(sc)
+    plant = TruePlant(sc, seed, runs)
+    sensor = DelayedSensor(sc, seed, runs)
+    kf = DelayKalmanFilter(problem, gains.K, sc, seed, runs)
+    policy = FeedbackPolicy(gains.L, sc.internal.n)
+    N = sc.n_steps
+    x = np.empty((runs, N + 1, plant.x.shape[1]))
+    y = np.empty((runs, N + 1, sc.H_plant.shape[0]))
+    xhat = np.empty((runs, N + 1, sc.internal.n))
+    u = np.empty((runs, N, problem.B.shape[1]))
+    for k in range(N):
+        x[:, k], xhat[:, k] = plant.x, kf.current
+        y[:, k] = sensor.observe(plant.x)
+        u[:, k] = policy.command(k, kf.current)
+        plant.step(u[:, k])
+        kf.update(u[:, k], y[:, k])
+    x[:, N], xhat[:, N] = plant.x, kf.current
+    y[:, N] = sensor.observe(plant.x)
+    return Rollout(sc, x, y, xhat, u)
+
+
+def realised_cost(r: Rollout) -> np.ndarray:
+    """Per-run cost sum_k x'Q_k x + u'R u of the true states (runs,), paper equation (11)."""
+    Q = r.scenario.state_cost(r.scenario.plant.states)
+    state = np.einsum("rki,kij,rkj->r", r.x, Q, r.x)
+    return state + r.scenario.effort_weight * np.einsum("rkp,rkp->r", r.u, r.u)

@@ -1,0 +1,39 @@
+# Default configuration of cupball, as a ROS 2 parameter file. Every node of the graph reads it
+# (as its ROS parameters) and so does the batch simulator (cupball_plant.params.load_config).
+# One parameter set for every scenario and participant; where each number comes from is in
+# docs/parameters.md.
+/**:
+  ros__parameters:
+    model:                      # paper section 3.1 (Bazzi et al. 2023; Sharif Razavian et al. 2023)
+      cart_mass_kg: 1.9         # M
+      ball_mass_kg: 1.1         # m
+      arm_mass_kg: 0.5          # M_arm
+      ref_mass_kg: 0.5          # M_ref
+      length_m: 0.5             # l
+      gravity_m_per_s2: 9.81    # g
+      k_h_n_per_m: 50.0         # arm stiffness
+      b_h_n_s_per_m: 8.0        # arm damping
+      tau_s: 0.03               # muscle time constant
+      coupling: 1.0             # G (0 = rigid)
+    task:
+      distance_m: 0.25
+      block_3_movement_s: 1.50  # paper A.3: empirical mean durations
+      block_4_movement_s: 1.36
+      hold_s: 0.5
+      dt_s: 0.01
+      discretisation: euler     # euler (paper eq. 9) | zoh
+    sensing:
+      delay_steps: 5            # 50 ms
+      observed: [x, xdot, phi, phidot]
+      sensory_std: [0.002, 0.02, 0.01, 0.1]      # m, m/s, rad, rad/s
+    noise:
+      motor_scale: 0.2          # signal-dependent noise: sd of eps in B(1 + eps c)u
+      process_std: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5]        # per state, continuous units/s; C0 = dt diag
+      estimation_std: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.05]    # internal estimation noise eta, per step
+    cost:
+      effort_weight: 1.0        # R
+      hold_steps: 50            # Q is non-zero on the last hold_steps time points
+      hold_weights: [10000.0, 1000.0, 1000.0, 100.0]          # x, xdot, phi, phidot
+    solver:
+      rel_tol: 1.0e-10
+      max_iter: 500

@@ -1,0 +1,26 @@
+"""The true plant (paper equations 8-9): full model, process and signal-dependent noise."""
+from __future__ import annotations
+
+import numpy as np
+
+from .noise import NoiseStream
+from .scenario import Scenario
+
+
+class TruePlant:
+    """Batch of ``runs`` independent true plants; ``x`` is (runs, 7) at the current step."""
+
+    def __init__(self, scenario: Scenario, seed: int, runs: int) -> None:
+        m = scenario.plant
+        self.A, self.B = m.A, m.B
+        self.C0 = scenario.process_noise(m.states)
+        self.motor_scale = scenario.motor_scale
+        self.x = np.tile(scenario.x0_plant, (runs, 1))
+        self._process = NoiseStream(seed, "process", runs, m.n)
+        self._motor = NoiseStream(seed, "motor", runs, m.B.shape[1])
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        """Apply commands u (runs, p): x[k+1] = A x + B (1 + c eps) u + C0 w. Returns x[k+1]."""
+        w, eps = self._process.draw(), self._motor.draw()
+        self.x = self.x @ self.A.T + (u * (1.0 + self.motor_scale * eps)) @ self.B.T + w @ self.C0.T
+        return self.x

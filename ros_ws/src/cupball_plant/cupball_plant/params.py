@@ -1,0 +1,255 @@
+"""Typed configuration of cupball, loaded from a ROS 2 parameter YAML file.
+
+The same file is the ROS parameter file of every node and the configuration of the batch
+simulator: ``Config.to_flat`` gives the dotted ROS parameter names and values,
+``Config.from_flat`` rebuilds the configuration from them. Every value is validated here,
+at the boundary, with a ``ValueError`` that names the parameter and the value.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+DEFAULT_CONFIG = Path(__file__).with_name("cupball.yaml")
+
+#: Names of the seven states of the full model, paper equation (5).
+STATE_NAMES = ("x", "xdot", "phi", "phidot", "x_ref", "xdot_ref", "F")
+#: The states penalised in the hold phase (paper section 3.3).
+COST_STATES = ("x", "xdot", "phi", "phidot")
+
+
+def _require(ok: bool, name: str, value: Any, expected: str) -> None:
+    if not ok:
+        raise ValueError(f"{name} = {value!r}: expected {expected}")
+
+
+def _finite(name: str, value: float) -> None:
+    _require(isinstance(value, (int, float)) and math.isfinite(value), name, value, "a finite number")
+
+
+def _positive(name: str, value: float) -> None:
+    _finite(name, value)
+    _require(value > 0, name, value, "a positive number")
+
+
+def _non_negative_list(name: str, values: list[float], length: int) -> None:
+    _require(len(values) == length, name, values, f"{length} values")
+    for i, v in enumerate(values):
+        _finite(f"{name}[{i}]", v)
+        _require(v >= 0, f"{name}[{i}]", v, "a non-negative number")
+
+
+@dataclass(frozen=True)
+class ModelParams:
+    """Physical parameters of the cart-pendulum-impedance model (paper section 3.1)."""
+
+    cart_mass_kg: float = 1.9
+    ball_mass_kg: float = 1.1
+    arm_mass_kg: float = 0.5
+    ref_mass_kg: float = 0.5
+    length_m: float = 0.5
+    gravity_m_per_s2: float = 9.81
+    k_h_n_per_m: float = 50.0
+    b_h_n_s_per_m: float = 8.0
+    tau_s: float = 0.03
+    coupling: float = 1.0
+
+    def __post_init__(self) -> None:
+        for f in ("cart_mass_kg", "ball_mass_kg", "arm_mass_kg", "ref_mass_kg", "length_m",
+                  "gravity_m_per_s2", "tau_s"):
+            _positive(f"model.{f}", getattr(self, f))
+        for f in ("k_h_n_per_m", "b_h_n_s_per_m", "coupling"):
+            _finite(f"model.{f}", getattr(self, f))
+            _require(getattr(self, f) >= 0, f"model.{f}", getattr(self, f), "a non-negative number")
+
+
+@dataclass(frozen=True)
+class TaskParams:
+    """The transport task: distance, movement time per block, hold, time step."""
+
+    distance_m: float = 0.25
+    block_3_movement_s: float = 1.50
+    block_4_movement_s: float = 1.36
+    hold_s: float = 0.5
+    dt_s: float = 0.01
+    discretisation: str = "euler"
+
+    def __post_init__(self) -> None:
+        for f in ("distance_m", "block_3_movement_s", "block_4_movement_s", "hold_s", "dt_s"):
+            _positive(f"task.{f}", getattr(self, f))
+        _require(self.discretisation in ("euler", "zoh"), "task.discretisation",
+                 self.discretisation, "'euler' or 'zoh'")
+
+    def movement_s(self, block: int) -> float:
+        """Movement duration (s) of experimental block 3 or 4."""
+        _require(block in (3, 4), "block", block, "3 or 4")
+        return self.block_3_movement_s if block == 3 else self.block_4_movement_s
+
+
+@dataclass(frozen=True)
+class SensingParams:
+    """Which states are sensed, with what delay (steps of dt) and noise (sd, state units)."""
+
+    delay_steps: int = 5
+    observed: list[str] = field(default_factory=lambda: ["x", "xdot", "phi", "phidot"])
+    sensory_std: list[float] = field(default_factory=lambda: [0.002, 0.02, 0.01, 0.1])
+
+    def __post_init__(self) -> None:
+        _require(isinstance(self.delay_steps, int) and self.delay_steps >= 0,
+                 "sensing.delay_steps", self.delay_steps, "a non-negative integer")
+        _require(len(self.observed) > 0, "sensing.observed", self.observed, "at least one state")
+        for name in self.observed:
+            _require(name in STATE_NAMES[:4] or name == "F", "sensing.observed", self.observed,
+                     f"names among {STATE_NAMES[:4] + ('F',)} (states every internal model has)")
+        _require(len(set(self.observed)) == len(self.observed), "sensing.observed",
+                 self.observed, "no repeated names")
+        _non_negative_list("sensing.sensory_std", self.sensory_std, len(self.observed))
+
+
+@dataclass(frozen=True)
+class NoiseParams:
+    """Motor, process and internal estimation noise (paper equations 6, 8 and 13)."""
+
+    motor_scale: float = 0.2
+    process_std: list[float] = field(default_factory=lambda: [0.0] * 6 + [0.5])
+    estimation_std: list[float] = field(default_factory=lambda: [0.0] * 6 + [0.05])
+
+    def __post_init__(self) -> None:
+        _finite("noise.motor_scale", self.motor_scale)
+        _require(self.motor_scale >= 0, "noise.motor_scale", self.motor_scale, "a non-negative number")
+        _non_negative_list("noise.process_std", self.process_std, len(STATE_NAMES))
+        _non_negative_list("noise.estimation_std", self.estimation_std, len(STATE_NAMES))
+
+
+@dataclass(frozen=True)
+class CostParams:
+    """Quadratic cost: effort weight R and hold-phase weights on x, xdot, phi, phidot."""
+
+    effort_weight: float = 1.0
+    hold_steps: int = 50
+    hold_weights: list[float] = field(default_factory=lambda: [1e4, 1e3, 1e3, 1e2])
+
+    def __post_init__(self) -> None:
+        _positive("cost.effort_weight", self.effort_weight)
+        _require(isinstance(self.hold_steps, int) and self.hold_steps >= 1, "cost.hold_steps",
+                 self.hold_steps, "a positive integer")
+        _non_negative_list("cost.hold_weights", self.hold_weights, len(COST_STATES))
+
+
+@dataclass(frozen=True)
+class SolverParams:
+    """Stopping rule of the coupled control/estimation iteration."""
+
+    rel_tol: float = 1e-10
+    max_iter: int = 500
+
+    def __post_init__(self) -> None:
+        _positive("solver.rel_tol", self.rel_tol)
+        _require(isinstance(self.max_iter, int) and self.max_iter >= 1, "solver.max_iter",
+                 self.max_iter, "a positive integer")
+
+
+SECTIONS = {"model": ModelParams, "task": TaskParams, "sensing": SensingParams,
+            "noise": NoiseParams, "cost": CostParams, "solver": SolverParams}
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole parameter set of one cupball run (all sections)."""
+
+    model: ModelParams = field(default_factory=ModelParams)
+    task: TaskParams = field(default_factory=TaskParams)
+    sensing: SensingParams = field(default_factory=SensingParams)
+    noise: NoiseParams = field(default_factory=NoiseParams)
+    cost: CostParams = field(default_factory=CostParams)
+    solver: SolverParams = field(default_factory=SolverParams)
+
+    def __post_init__(self) -> None:
+        hold_points = round(self.task.hold_s / self.task.dt_s)
+        _require(self.cost.hold_steps <= hold_points + 1, "cost.hold_steps", self.cost.hold_steps,
+                 f"at most the hold phase plus its first point ({hold_points + 1} points of dt)")
+
+    def to_flat(self) -> dict[str, Any]:
+        """Dotted ROS parameter names (``section.field``) and their values."""
+        return {f"{s}.{f.name}": getattr(getattr(self, s), f.name)
+                for s in SECTIONS for f in dataclasses.fields(getattr(self, s))}
+
+    @classmethod
+    def from_flat(cls, flat: dict[str, Any]) -> "Config":
+        """Build from dotted names; names not given keep their defaults, unknown names raise."""
+        sections: dict[str, dict[str, Any]] = {s: {} for s in SECTIONS}
+        for key, value in flat.items():
+            section, _, name = key.partition(".")
+            _require(section in SECTIONS and name in _field_types(SECTIONS[section]), key, value,
+                     f"a known parameter (one of {sorted(cls().to_flat())})")
+            sections[section][name] = _coerce(key, value, _field_types(SECTIONS[section])[name])
+        return cls(**{s: SECTIONS[s](**kw) for s, kw in sections.items()})
+
+    def replace(self, **dotted: Any) -> "Config":
+        """A copy with some dotted parameters changed, e.g. ``replace(**{"sensing.delay_steps": 0})``."""
+        return Config.from_flat({**self.to_flat(), **dotted})
+
+
+def _field_types(section: type) -> dict[str, Any]:
+    return {f.name: f.type for f in dataclasses.fields(section)}
+
+
+def _coerce(name: str, value: Any, annotation: str) -> Any:
+    """Check a YAML/ROS value against the dataclass annotation; ints are accepted as floats."""
+    kind = str(annotation)
+    if kind == "float":
+        _require(isinstance(value, (int, float)) and not isinstance(value, bool), name, value, "a number")
+        return float(value)
+    if kind == "int":
+        _require(isinstance(value, int) and not isinstance(value, bool), name, value, "an integer")
+        return value
+    if kind == "str":
+        _require(isinstance(value, str), name, value, "a string")
+        return value
+    if kind == "list[float]":
+        _require(isinstance(value, (list, tuple)) and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value), name, value,
+            "a list of numbers")
+        return [float(v) for v in value]
+    if kind == "list[str]":
+        _require(isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value),
+                 name, value, "a list of strings")
+        return list(value)
+    raise TypeError(f"unsupported annotation {annotation} of {name}")  # pragma: no cover
+
+
+def _flatten(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+def load_config(path: str | Path | None = None) -> Config:
+    """Load a ROS 2 parameter file (``/**: ros__parameters: ...``) or a plain YAML mapping.
+
+    Raises ``ValueError`` naming the file when it cannot be read or a parameter is invalid.
+    """
+    path = Path(path) if path is not None else DEFAULT_CONFIG
+    try:
+        tree = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ValueError(f"{path}: cannot read the configuration: {exc}") from exc
+    if not isinstance(tree, dict):
+        raise ValueError(f"{path}: expected a YAML mapping, got {type(tree).__name__}")
+    for node_params in tree.values():
+        if isinstance(node_params, dict) and "ros__parameters" in node_params:
+            tree = node_params["ros__parameters"]
+            break
+    try:
+        return Config.from_flat(_flatten(tree))
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from exc

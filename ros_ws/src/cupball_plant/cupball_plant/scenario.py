@@ -1,0 +1,134 @@
+"""One simulated scenario: configuration + internal model + block, in discrete time.
+
+Collects what the plant, sensor, estimator and controller need: the true plant (always the
+full model), the internal model the estimator and controller use, how observations of the
+true plant map onto the internal model's states (by state name), the noise matrices and the
+cost schedule. Plain numpy; no ROS.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from .model import INTERNAL_MODELS, LinearModel, continuous_model, discretise, initial_state
+from .params import COST_STATES, Config
+
+
+def selector(states, names) -> np.ndarray:
+    """Rows picking the named states out of a state vector with the given state names."""
+    S = np.zeros((len(names), len(states)))
+    for row, name in enumerate(names):
+        S[row, list(states).index(name)] = 1.0
+    return S
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A block (3 or 4) simulated with one internal model under one configuration."""
+
+    config: Config
+    internal_model: str = "full"
+    block: int = 3
+
+    def __post_init__(self) -> None:
+        if self.internal_model not in INTERNAL_MODELS:
+            raise ValueError(f"internal_model = {self.internal_model!r}: expected one of {INTERNAL_MODELS}")
+        if self.block not in (3, 4):
+            raise ValueError(f"block = {self.block!r}: expected 3 or 4")
+
+    # --- time --------------------------------------------------------------------------
+    @property
+    def dt_s(self) -> float:
+        return self.config.task.dt_s
+
+    @property
+    def movement_s(self) -> float:
+        return self.config.task.movement_s(self.block)
+
+    @property
+    def n_steps(self) -> int:
+        """Control steps of movement plus hold (200 for block 3 at dt = 0.01 s)."""
+        return round((self.movement_s + self.config.task.hold_s) / self.dt_s)
+
+    @property
+    def n_move_steps(self) -> int:
+        return round(self.movement_s / self.dt_s)
+
+    # --- models ------------------------------------------------------------------------
+    def _discrete(self, which: str) -> LinearModel:
+        return discretise(continuous_model(self.config.model, which), self.dt_s,
+                          self.config.task.discretisation)
+
+    @cached_property
+    def plant(self) -> LinearModel:
+        """The true plant: always the full model."""
+        return self._discrete("full")
+
+    @cached_property
+    def internal(self) -> LinearModel:
+        """The model the estimator and controller believe in."""
+        return self._discrete(self.internal_model)
+
+    @property
+    def observed(self) -> list[str]:
+        return list(self.config.sensing.observed)
+
+    @property
+    def delay_steps(self) -> int:
+        return self.config.sensing.delay_steps
+
+    @property
+    def H_plant(self) -> np.ndarray:
+        """(k, 7): the sensed channels of the true state."""
+        return selector(self.plant.states, self.observed)
+
+    @property
+    def H_internal(self) -> np.ndarray:
+        """(k, n_int): the same channels in the internal model's coordinates (by name)."""
+        return selector(self.internal.states, self.observed)
+
+    @property
+    def x0_plant(self) -> np.ndarray:
+        return initial_state(self.config.task.distance_m, self.plant.states)
+
+    @property
+    def x0_internal(self) -> np.ndarray:
+        return initial_state(self.config.task.distance_m, self.internal.states)
+
+    # --- noise -------------------------------------------------------------------------
+    def _per_state(self, values, states) -> np.ndarray:
+        full = dict(zip(self.plant.states, values))
+        return np.array([full[s] for s in states])
+
+    def process_noise(self, states) -> np.ndarray:
+        """C0 (n, n) for the given states: dt * diag(process_std) (paper eq. 9, xi_k = dt xi)."""
+        return np.diag(self.dt_s * self._per_state(self.config.noise.process_std, states))
+
+    @property
+    def motor_scale(self) -> float:
+        return self.config.noise.motor_scale
+
+    @property
+    def sensory_noise(self) -> np.ndarray:
+        """D0 (k, k): diag of the sensory standard deviations of the observed channels."""
+        return np.diag(self.config.sensing.sensory_std)
+
+    @property
+    def estimation_noise(self) -> np.ndarray:
+        """E0 (n_int, n_int): internal estimation noise per step, internal-model states."""
+        return np.diag(self._per_state(self.config.noise.estimation_std, self.internal.states))
+
+    # --- cost --------------------------------------------------------------------------
+    def state_cost(self, states) -> np.ndarray:
+        """Q (n_steps + 1, n, n): zero in the movement, diag(hold_weights) on the last
+        ``cost.hold_steps`` time points, on x, xdot, phi, phidot only (paper section 3.3)."""
+        Q = np.zeros((self.n_steps + 1, len(states), len(states)))
+        S = selector(states, COST_STATES)
+        Q[-self.config.cost.hold_steps:] = S.T @ np.diag(self.config.cost.hold_weights) @ S
+        return Q
+
+    @property
+    def effort_weight(self) -> float:
+        return self.config.cost.effort_weight

@@ -1,0 +1,232 @@
+"""Coupled optimal control and estimation for LQG with signal-dependent noise (Todorov 2005).
+
+The general form of Todorov's public ``kalman_lqg.m``::
+
+    x[k+1]    = A x[k] + B (I + sum_i eps_i C_i) u[k] + C0 w[k]
+    y[k]      = H x[k] + sum_i eps_i D_i x[k] + D0 v[k]
+    xhat[k+1] = A xhat[k] + B u[k] + K[k] (y[k] - H xhat[k]) + E0 n[k]
+    u[k]      = -L[k] xhat[k]
+    cost      = sum_k x[k]' Q[k] x[k] + u[k]' R[k] u[k],   x[0] ~ N(X1, S1)
+
+with N time points (k = 0..N-1), N-1 control steps. The iteration alternates a forward pass
+(filter gains K given L) and a backward pass (control gains L given K, and the expected cost
+of that pair) until the cost changes by less than ``rel_tol`` relative to itself.
+
+Array layout is time-first (numpy habit): Q is (N, n, n); the MATLAB layout (n, n, N) is
+converted at the file boundary in ``ofc_controller.problem_io``.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class LQGSolution:
+    """Gains and diagnostics of one solve.
+
+    L: (N-1, p, n) control gains; K: (N-1, n, k) filter gains; cost: expected cost of every
+    iteration; Xa: (N, n) expected state trajectory; seconds: wall time of the solve (s);
+    status: 'converged', 'max_iter' or 'diverged'.
+    """
+
+    L: np.ndarray
+    K: np.ndarray
+    cost: np.ndarray
+    Xa: np.ndarray
+    iterations: int
+    status: str
+    seconds: float
+
+    @property
+    def converged(self) -> bool:
+        return self.status == "converged"
+
+    @property
+    def expected_cost(self) -> float:
+        return float(self.cost[-1])
+
+
+def _as_stack(name: str, value, shape_tail: tuple[int, ...]) -> np.ndarray:
+    """Noise scalings as a stack (count, *shape_tail); 0 or None means none."""
+    if value is None or (np.ndim(value) == 0 and float(value) == 0.0):
+        return np.zeros((0,) + shape_tail)
+    arr = np.asarray(value, dtype=float)
+    if arr.shape == shape_tail:
+        arr = arr[None]
+    if arr.ndim != len(shape_tail) + 1 or arr.shape[1:] != shape_tail:
+        raise ValueError(f"{name}: shape {arr.shape}, expected {shape_tail} or (count, *{shape_tail})")
+    return arr
+
+
+def _matrix(name: str, value, rows: int, default_cols: int | None = None) -> np.ndarray:
+    """A noise input matrix with ``rows`` rows; 0 means a zero column."""
+    if value is None or (np.ndim(value) == 0 and float(value) == 0.0):
+        return np.zeros((rows, default_cols or 1))
+    arr = np.atleast_2d(np.asarray(value, dtype=float))
+    if arr.shape[0] != rows:
+        raise ValueError(f"{name}: shape {arr.shape}, expected {rows} rows")
+    return arr
+
+
+def signal_dependent_stack(C, p: int) -> np.ndarray:
+    """C_i matrices (count, p, p) from kalman_lqg's conventions.
+
+    A scalar c or a length-p vector means independent noise on each control channel
+    (C_i = c_i e_i e_i'); a (p, p) matrix is one C_1; a (count, p, p) stack is taken as is.
+    """
+    if C is None:
+        return np.zeros((0, p, p))
+    arr = np.asarray(C, dtype=float)
+    if arr.ndim == 0 or (arr.ndim == 1 and arr.size == p) or arr.shape == (p, 1):
+        c = np.broadcast_to(arr.ravel(), (p,))
+        stack = np.zeros((p, p, p))
+        for i in range(p):
+            stack[i, i, i] = c[i]
+        return stack[np.abs(c) > 0]
+    return _as_stack("C", arr, (p, p))
+
+
+def _validate(A, B, H, Q, R, X1, S1):
+    for name, arr in (("A", A), ("B", B), ("H", H), ("Q", Q), ("R", R), ("X1", X1), ("S1", S1)):
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} contains NaN or inf")
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise ValueError(f"A: shape {A.shape}, expected square")
+    if B.ndim != 2 or B.shape[0] != n:
+        raise ValueError(f"B: shape {B.shape}, expected ({n}, p)")
+    if H.ndim != 2 or H.shape[1] != n:
+        raise ValueError(f"H: shape {H.shape}, expected (k, {n})")
+    if Q.ndim != 3 or Q.shape[1:] != (n, n) or Q.shape[0] < 2:
+        raise ValueError(f"Q: shape {Q.shape}, expected (N, {n}, {n}) with N >= 2 time points")
+    if X1.shape != (n,):
+        raise ValueError(f"X1: shape {X1.shape}, expected ({n},)")
+    if S1.shape != (n, n):
+        raise ValueError(f"S1: shape {S1.shape}, expected ({n}, {n})")
+
+
+def _solve_right(M: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """rhs @ pinv(M) for a symmetric M, by a linear solve where M is regular."""
+    try:
+        return np.linalg.solve(M, rhs.T).T
+    except np.linalg.LinAlgError:
+        return rhs @ np.linalg.pinv(M)
+
+
+def kalman_lqg(A, B, C, C0, H, D, D0, E0, Q, R, X1, S1, *, rel_tol: float = 1e-12,
+               max_iter: int = 500) -> LQGSolution:
+    """Solve the finite-horizon LQG problem with multiplicative noise (Todorov 2005).
+
+    Parameters
+    ----------
+    A : (n, n) state transition; B : (n, p) control input.
+    C : signal-dependent noise scaling: scalar, (p,) vector, (p, p) or (count, p, p); 0 = none.
+    C0 : (n, c0) additive process noise input, 0 = none.
+    H : (k, n) observation matrix. D : state-dependent observation noise, (k, n) or
+        (count, k, n); 0 = none. D0 : (k, d0) sensory noise input. E0 : (n, e0) internal
+        estimation noise input, 0 = none.
+    Q : (N, n, n) state cost per time point. R : scalar, (p, p) or (N-1, p, p) effort cost.
+    X1 : (n,) initial mean; S1 : (n, n) initial covariance.
+    rel_tol : stop when |cost[i] - cost[i-1]| <= rel_tol * |cost[i]|.
+    max_iter : iteration cap.
+
+    Returns
+    -------
+    LQGSolution
+
+    Raises
+    ------
+    ValueError on mismatched shapes, NaN or a non-positive-definite effort cost.
+    """
+    t0 = time.perf_counter()
+    A, B, H = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (A, B, H))
+    Q = np.ascontiguousarray(Q, dtype=float)
+    X1 = np.asarray(X1, dtype=float).ravel()
+    S1 = np.atleast_2d(np.asarray(S1, dtype=float)) if np.ndim(S1) else np.zeros((A.shape[0],) * 2)
+    n, p, k_obs = A.shape[0], B.shape[1], H.shape[0]
+    R_arr = np.asarray(R, dtype=float)
+    _validate(A, B, H, Q, R_arr, X1, S1)
+    N = Q.shape[0]
+    if R_arr.ndim == 0:
+        R_arr = np.broadcast_to(R_arr * np.eye(p), (N - 1, p, p))
+    elif R_arr.shape == (p, p):
+        R_arr = np.broadcast_to(R_arr, (N - 1, p, p))
+    elif R_arr.shape != (N - 1, p, p):
+        raise ValueError(f"R: shape {R_arr.shape}, expected scalar, ({p}, {p}) or ({N - 1}, {p}, {p})")
+    if np.any(np.linalg.eigvalsh(R_arr) <= 0):
+        raise ValueError("R: expected positive definite effort cost")
+    Cs = signal_dependent_stack(C, p)
+    Ds = _as_stack("D", D, (k_obs, n))
+    C0 = _matrix("C0", C0, n)
+    D0 = _matrix("D0", D0, k_obs)
+    E0 = _matrix("E0", E0, n)
+    C0C0, D0D0, E0E0 = C0 @ C0.T, D0 @ D0.T, E0 @ E0.T
+    At, Bt, Ht = A.T, B.T, H.T
+
+    L = np.zeros((N - 1, p, n))
+    K = np.zeros((N - 1, n, k_obs))
+    costs: list[float] = []
+    status = "max_iter"
+    for it in range(max_iter):
+        # Forward pass: filter gains K given control gains L (kalman_lqg.m, first loop).
+        SiE, SiX, SiXE = S1.copy(), np.outer(X1, X1), np.zeros((n, n))
+        for k in range(N - 1):
+            M = H @ SiE @ Ht + D0D0
+            if len(Ds):
+                T = SiE + SiX + SiXE + SiXE.T
+                M = M + np.einsum("iab,bc,idc->ad", Ds, T, Ds)
+            Kk = _solve_right(M, A @ SiE @ Ht)
+            K[k] = Kk
+            AL = A - B @ L[k]
+            AK = A - Kk @ H
+            newE = E0E0 + C0C0 + AK @ SiE @ At
+            if len(Cs):
+                LSiL = L[k] @ SiX @ L[k].T
+                newE = newE + B @ np.einsum("iab,bc,idc->ad", Cs, LSiL, Cs) @ Bt
+            KHSiEAt = Kk @ H @ SiE @ At
+            ALSiXEHK = AL @ SiXE @ Ht @ Kk.T
+            SiX = E0E0 + KHSiEAt + AL @ SiX @ AL.T + ALSiXEHK + ALSiXEHK.T
+            SiXE = AL @ SiXE @ AK.T - E0E0
+            SiE = newE
+
+        # Backward pass: control gains L given K, and the expected cost of the pair.
+        Sx, Se, cost = Q[N - 1].copy(), np.zeros((n, n)), 0.0
+        for k in range(N - 2, -1, -1):
+            Kk = K[k]
+            cost += np.trace(Sx @ C0C0) + np.trace(Se @ (Kk @ D0D0 @ Kk.T + E0E0 + C0C0))
+            M = R_arr[k] + Bt @ Sx @ B
+            if len(Cs):
+                BSxeB = Bt @ (Sx + Se) @ B
+                M = M + np.einsum("iba,bc,icd->ad", Cs, BSxeB, Cs)
+            Lk = np.linalg.solve(M, Bt @ Sx @ A)
+            L[k] = Lk
+            AK = A - Kk @ H
+            newSe = At @ Sx @ B @ Lk + AK.T @ Se @ AK
+            Sx = Q[k] + At @ Sx @ (A - B @ Lk)
+            if len(Ds):
+                KSeK = Kk.T @ Se @ Kk
+                Sx = Sx + np.einsum("iba,bc,icd->ad", Ds, KSeK, Ds)
+            Se = newSe
+        cost += X1 @ Sx @ X1 + np.trace((Se + Sx) @ S1)
+        costs.append(float(cost))
+
+        if not np.isfinite(cost):
+            status = "diverged"
+            break
+        if it > 0 and abs(costs[-2] - cost) <= rel_tol * abs(cost):
+            status = "converged"
+            break
+        # Divergence guard (as kalman_lqg.m): the cost rose in more than 3 of the last 10 steps.
+        if it >= 20 and np.sum(np.diff(costs[-11:]) > 0) > 3:
+            status = "diverged"
+            break
+
+    Xa = np.zeros((N, n))
+    Xa[0] = X1
+    for k in range(N - 1):
+        Xa[k + 1] = (A - B @ L[k]) @ Xa[k]
+    return LQGSolution(L=L, K=K, cost=np.asarray(costs), Xa=Xa, iterations=len(costs),
+                       status=status, seconds=time.perf_counter() - t0)

@@ -1,0 +1,59 @@
+"""The LQG problem of a cupball scenario, in kalman_lqg's terms, and its cached gains.
+
+The problem is posed on the internal model augmented with the sensory delay; the true plant
+never enters it (the plant is simulated, not optimised for).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from cupball_plant.model import augment_delay
+from cupball_plant.scenario import Scenario
+
+from .kalman_lqg import LQGSolution, kalman_lqg
+
+
+@dataclass(frozen=True)
+class LQGProblem:
+    """Arguments of ``kalman_lqg`` (time-first Q of shape (N, n, n))."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    C0: np.ndarray
+    H: np.ndarray
+    D: np.ndarray
+    D0: np.ndarray
+    E0: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    X1: np.ndarray
+    S1: np.ndarray
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {f.name: np.asarray(getattr(self, f.name), dtype=float) for f in fields(self)}
+
+    def solve(self, rel_tol: float = 1e-12, max_iter: int = 500) -> LQGSolution:
+        return kalman_lqg(**self.arrays(), rel_tol=rel_tol, max_iter=max_iter)
+
+
+def scenario_problem(sc: Scenario) -> LQGProblem:
+    """Augmented internal-model problem of a scenario (delay of ``sc.delay_steps``)."""
+    m = sc.internal
+    A, B, H, S = augment_delay(m.A, m.B, sc.H_internal, sc.delay_steps)
+    n_aug = A.shape[0]
+    Q = np.einsum("ia,kij,jb->kab", S, sc.state_cost(m.states), S)
+    X1 = np.tile(sc.x0_internal, sc.delay_steps + 1)
+    return LQGProblem(A=A, B=B, C=np.array(sc.motor_scale), C0=S.T @ sc.process_noise(m.states),
+                      H=H, D=np.array(0.0), D0=sc.sensory_noise, E0=S.T @ sc.estimation_noise,
+                      Q=Q, R=np.array(sc.effort_weight), X1=X1, S1=np.zeros((n_aug, n_aug)))
+
+
+def solve_scenario(sc: Scenario) -> LQGSolution:
+    """Gains of a scenario from the gain cache (solved once per distinct problem)."""
+    from .gain_cache import cached_solve
+
+    return cached_solve(scenario_problem(sc), rel_tol=sc.config.solver.rel_tol,
+                        max_iter=sc.config.solver.max_iter)

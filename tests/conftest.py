@@ -1,0 +1,20 @@
+"""Test-wide set-up: ROS network rule, a private gain cache, the default configuration."""
+import os
+
+import pytest
+
+# Network rule: every test that may start nodes keeps DDS discovery on loopback.
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _private_gain_cache(tmp_path_factory):
+    os.environ["CUPBALL_CACHE_DIR"] = str(tmp_path_factory.mktemp("gain_cache"))
+    os.environ.setdefault("ROS_LOG_DIR", str(tmp_path_factory.mktemp("ros_log")))
+
+
+@pytest.fixture(scope="session")
+def config():
+    from cupball_plant.params import load_config
+
+    return load_config()

@@ -1,0 +1,89 @@
+"""Batch simulator: Monte Carlo against the solver, coordinates, seeding, gain cache."""
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cupball_bringup.batch import realised_cost, simulate
+from cupball_plant.scenario import Scenario
+from ofc_controller import gain_cache
+from ofc_controller.problem import scenario_problem, solve_scenario
+
+
+def test_monte_carlo_cost_matches_expected_cost(config):
+    """Full internal model (= plant), every noise source on: mean realised cost of 4000 runs
+    lies within 3 standard errors of kalman_lqg's expected cost (fails ~0.3 % by chance)."""
+    sc = Scenario(config, "full", 3)
+    cfg = sc.config
+    assert cfg.noise.motor_scale > 0 and max(cfg.noise.process_std) > 0
+    assert min(cfg.sensing.sensory_std) > 0 and max(cfg.noise.estimation_std) > 0
+    sol = solve_scenario(sc)
+    cost = realised_cost(simulate(sc, runs=4000, seed=11, gains=sol))
+    se = cost.std(ddof=1) / np.sqrt(cost.size)
+    assert abs(cost.mean() - sol.expected_cost) < 3 * se, (cost.mean(), sol.expected_cost, se)
+    # The test has power: a 5 % error in the expected cost would be detected.
+    assert 3 * se < 0.05 * sol.expected_cost
+
+
+def test_gains_vanish_on_delayed_blocks(config):
+    for model in ("full", "no_impedance", "rigid"):
+        sc = Scenario(config, model, 4)
+        L = solve_scenario(sc).L
+        assert np.all(L[:, :, sc.internal.n:] == 0)
+        assert np.any(L[:, :, :sc.internal.n] != 0)
+
+
+def test_no_impedance_observations_map_by_name(config):
+    """The true plant's sensed channels x, xdot, phi, phidot are the no-impedance model's
+    states 0..3; its force state F (index 4) is never observed."""
+    sc = Scenario(config, "no_impedance", 3)
+    assert sc.internal.states == ("x", "xdot", "phi", "phidot", "F")
+    np.testing.assert_array_equal(sc.H_internal, np.eye(4, 5))
+    np.testing.assert_array_equal(sc.H_plant, np.eye(4, 7))
+    # Noise-free, the no-impedance filter's position estimate tracks the true position
+    # (up to model mismatch, within 2 cm over the run) while its F drifts from the plant's F.
+    quiet = sc.config.replace(**{"noise.motor_scale": 0.0, "noise.process_std": [0.0] * 7,
+                                 "noise.estimation_std": [0.0] * 7})
+    r = simulate(Scenario(quiet, "no_impedance", 3), runs=1, seed=0, gains=solve_scenario(sc))
+    assert np.max(np.abs(r.xhat[0, :, 0] - r.x[0, :, 0])) < 0.02
+    np.testing.assert_array_equal(r.xhat[0, 0], [-0.25, 0, 0, 0, 0])
+
+
+def test_same_seed_same_runs_different_seed_different_runs(config):
+    sc = Scenario(config, "rigid", 4)
+    a, b, c = (simulate(sc, 3, s) for s in (5, 5, 6))
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.u, b.u)
+    assert np.max(np.abs(a.x - c.x)) > 1e-4
+    # Noise is drawn per step as (runs, dim): reproducibility holds for a fixed (seed, runs).
+    assert a.x.shape == (3, 187, 7) and a.y.shape == (3, 187, 4) and a.u.shape == (3, 186, 1)
+
+
+def test_gain_cache_reuses_and_keys_on_inputs(config, tmp_path, monkeypatch):
+    monkeypatch.setenv("CUPBALL_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(gain_cache, "_memory", {})
+    sc = Scenario(config, "full", 3)
+    first = solve_scenario(sc)
+    files = list(tmp_path.glob("*.npz"))
+    assert len(files) == 1
+    # A fresh process finds the entry on disk and solves nothing.
+    code = ("import os, ofc_controller.kalman_lqg as k; k.kalman_lqg = None; "
+            "import ofc_controller.problem as p; from cupball_plant.params import load_config; "
+            "from cupball_plant.scenario import Scenario; "
+            "print(p.solve_scenario(Scenario(load_config(), 'full', 3)).expected_cost)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "CUPBALL_CACHE_DIR": str(tmp_path)}, check=True)
+    assert float(out.stdout) == first.expected_cost
+    # Any change of an input is a different key.
+    other = Scenario(config.replace(**{"sensing.delay_steps": 4}), "full", 3)
+    k1 = gain_cache.problem_key(scenario_problem(sc), 1e-10, 500)
+    k2 = gain_cache.problem_key(scenario_problem(other), 1e-10, 500)
+    assert k1 != k2 and k1 == gain_cache.problem_key(scenario_problem(sc), 1e-10, 500)
+    assert gain_cache.problem_key(scenario_problem(sc), 1e-11, 500) != k1
+
+
+def test_runs_must_be_positive(config):
+    with pytest.raises(ValueError, match="runs = 0"):
+        simulate(Scenario(config), runs=0, seed=0)
