@@ -69,3 +69,17 @@ def realised_cost(r: Rollout) -> np.ndarray:
     Q = r.scenario.state_cost(r.scenario.plant.states)
     state = np.einsum("rki,kij,rkj->r", r.x, Q, r.x)
     return state + r.scenario.effort_weight * np.einsum("rkp,rkp->r", r.u, r.u)
+
+
+def expected_rollout(sc: Scenario, gains: LQGSolution | None = None) -> Rollout:
+    """The mean closed-loop trajectory of the true plant (one run, every noise draw zero).
+
+    The loop is linear and every noise is zero-mean (the signal-dependent one too), so the
+    noise-free run of the same gains is the expected trajectory of the true plant; for a
+    mismatched internal model it differs from the solver's ``Xa``, which is the internal model's.
+    """
+    gains = gains if gains is not None else solve_scenario(sc)
+    quiet = sc.config.replace(**{"noise.motor_scale": 0.0, "noise.process_std": [0.0] * 7,
+                                 "noise.estimation_std": [0.0] * 7,
+                                 "sensing.sensory_std": [0.0] * len(sc.observed)})
+    return simulate(Scenario(quiet, sc.internal_model, sc.block), 1, 0, gains)

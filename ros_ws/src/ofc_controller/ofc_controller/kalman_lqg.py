@@ -21,6 +21,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg.lapack import dposv
 
 
 @dataclass(frozen=True)
@@ -109,11 +110,20 @@ def _validate(A, B, H, Q, R, X1, S1):
 
 
 def _solve_right(M: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """rhs @ pinv(M) for a symmetric M, by a linear solve where M is regular."""
-    try:
-        return np.linalg.solve(M, rhs.T).T
-    except np.linalg.LinAlgError:
-        return rhs @ np.linalg.pinv(M)
+    """rhs @ pinv(M) for a symmetric M: Cholesky solve (LAPACK dposv, called directly since
+    numpy's solve wrapper costs more than the solve) where M is positive definite, else pinv."""
+    _, X, info = dposv(M, rhs.T)
+    if info == 0:
+        return X.T
+    return rhs @ np.linalg.pinv(M)
+
+
+def _congruence_sum(Ms: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """sum_i M_i X M_i' (a short loop beats einsum for the few small matrices here)."""
+    acc = Ms[0] @ X @ Ms[0].T
+    for Mi in Ms[1:]:
+        acc = acc + Mi @ X @ Mi.T
+    return acc
 
 
 def kalman_lqg(A, B, C, C0, H, D, D0, E0, Q, R, X1, S1, *, rel_tol: float = 1e-12,
@@ -165,6 +175,7 @@ def kalman_lqg(A, B, C, C0, H, D, D0, E0, Q, R, X1, S1, *, rel_tol: float = 1e-1
     E0 = _matrix("E0", E0, n)
     C0C0, D0D0, E0E0 = C0 @ C0.T, D0 @ D0.T, E0 @ E0.T
     At, Bt, Ht = A.T, B.T, H.T
+    CsT, DsT = Cs.transpose(0, 2, 1).copy(), Ds.transpose(0, 2, 1).copy()
 
     L = np.zeros((N - 1, p, n))
     K = np.zeros((N - 1, n, k_obs))
@@ -172,43 +183,49 @@ def kalman_lqg(A, B, C, C0, H, D, D0, E0, Q, R, X1, S1, *, rel_tol: float = 1e-1
     status = "max_iter"
     for it in range(max_iter):
         # Forward pass: filter gains K given control gains L (kalman_lqg.m, first loop).
+        # Products shared between the updates are formed once (same algebra as kalman_lqg.m).
         SiE, SiX, SiXE = S1.copy(), np.outer(X1, X1), np.zeros((n, n))
         for k in range(N - 1):
-            M = H @ SiE @ Ht + D0D0
+            HSiE = H @ SiE
+            M = HSiE @ Ht + D0D0
             if len(Ds):
                 T = SiE + SiX + SiXE + SiXE.T
-                M = M + np.einsum("iab,bc,idc->ad", Ds, T, Ds)
-            Kk = _solve_right(M, A @ SiE @ Ht)
+                M = M + _congruence_sum(Ds, T)
+            ASiE = A @ SiE
+            Kk = _solve_right(M, ASiE @ Ht)                       # A SiE H' (H SiE H' + ...)^-1
             K[k] = Kk
             AL = A - B @ L[k]
             AK = A - Kk @ H
-            newE = E0E0 + C0C0 + AK @ SiE @ At
+            newE = E0E0 + C0C0 + (ASiE - Kk @ HSiE) @ At         # E0E0' + C0C0' + (A-KH) SiE A'
             if len(Cs):
                 LSiL = L[k] @ SiX @ L[k].T
-                newE = newE + B @ np.einsum("iab,bc,idc->ad", Cs, LSiL, Cs) @ Bt
-            KHSiEAt = Kk @ H @ SiE @ At
-            ALSiXEHK = AL @ SiXE @ Ht @ Kk.T
-            SiX = E0E0 + KHSiEAt + AL @ SiX @ AL.T + ALSiXEHK + ALSiXEHK.T
-            SiXE = AL @ SiXE @ AK.T - E0E0
+                newE = newE + B @ _congruence_sum(Cs, LSiL) @ Bt
+            ALSiXE = AL @ SiXE
+            ALSiXEHK = (ALSiXE @ Ht) @ Kk.T
+            SiX = E0E0 + Kk @ (HSiE @ At) + (AL @ SiX) @ AL.T + ALSiXEHK + ALSiXEHK.T
+            SiXE = ALSiXE @ AK.T - E0E0
             SiE = newE
 
         # Backward pass: control gains L given K, and the expected cost of the pair.
         Sx, Se, cost = Q[N - 1].copy(), np.zeros((n, n)), 0.0
         for k in range(N - 2, -1, -1):
             Kk = K[k]
-            cost += np.trace(Sx @ C0C0) + np.trace(Se @ (Kk @ D0D0 @ Kk.T + E0E0 + C0C0))
-            M = R_arr[k] + Bt @ Sx @ B
+            # trace(Sx C0C0') + trace(Se (K D0D0' K' + E0E0' + C0C0')), as elementwise sums
+            cost += np.vdot(Sx, C0C0) + np.vdot(Se, Kk @ D0D0 @ Kk.T + E0E0 + C0C0)
+            SxB = Sx @ B
+            M = R_arr[k] + Bt @ SxB
             if len(Cs):
-                BSxeB = Bt @ (Sx + Se) @ B
-                M = M + np.einsum("iba,bc,icd->ad", Cs, BSxeB, Cs)
-            Lk = np.linalg.solve(M, Bt @ Sx @ A)
+                BSxeB = Bt @ (SxB + Se @ B)
+                M = M + _congruence_sum(CsT, BSxeB)
+            AtSxB = At @ SxB
+            Lk = _solve_right(M, AtSxB).T                        # (R + ...)^-1 B' Sx A
             L[k] = Lk
             AK = A - Kk @ H
-            newSe = At @ Sx @ B @ Lk + AK.T @ Se @ AK
-            Sx = Q[k] + At @ Sx @ (A - B @ Lk)
+            newSe = AtSxB @ Lk + AK.T @ (Se @ AK)                # A'Sx B L + (A-KH)' Se (A-KH)
+            Sx = Q[k] + At @ (Sx @ A) - AtSxB @ Lk               # Q + A' Sx (A - B L)
             if len(Ds):
                 KSeK = Kk.T @ Se @ Kk
-                Sx = Sx + np.einsum("iba,bc,icd->ad", Ds, KSeK, Ds)
+                Sx = Sx + _congruence_sum(DsT, KSeK)
             Se = newSe
         cost += X1 @ Sx @ X1 + np.trace((Se + Sx) @ S1)
         costs.append(float(cost))

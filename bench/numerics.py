@@ -1,0 +1,53 @@
+"""Benchmark of the numerics core: gains of one cup-ball scenario and batch Monte Carlo.
+
+    .venv/bin/python bench/numerics.py [--runs 10000] [--repeats 5]
+
+Prints the median and range over repeats. Targets (issue 2, 2-core machine): gains of one
+scenario (7 states, delay 5 -> 42 augmented states, 200 steps) <= 0.1 s; 10,000 Monte Carlo
+runs of one scenario <= 2 s. CI runs it with small sizes as a smoke test.
+"""
+import argparse
+import platform
+import statistics
+import time
+
+from cupball_bringup.batch import simulate
+from cupball_plant.params import load_config
+from cupball_plant.scenario import Scenario
+from ofc_controller.examples import reaching_problem
+from ofc_controller.problem import scenario_problem
+
+
+def timed(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return out, times
+
+
+def report(label, times):
+    print(f"{label:<58} median {statistics.median(times):8.4f} s  "
+          f"(min {min(times):.4f}, max {max(times):.4f}, n={len(times)})")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=10000)
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+    print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
+    sc = Scenario(load_config(), "full", 3)
+    problem = scenario_problem(sc)
+    sol, t = timed(lambda: problem.solve(rel_tol=sc.config.solver.rel_tol), args.repeats)
+    report(f"gains, cup-ball block 3 ({problem.A.shape[0]} states, {sc.n_steps} steps, "
+           f"{sol.iterations} it)", t)
+    _, t = timed(lambda: reaching_problem().solve(rel_tol=1e-14), args.repeats)
+    report("gains, Todorov reaching example (5 states, 29 steps)", t)
+    _, t = timed(lambda: simulate(sc, args.runs, 0, sol), args.repeats)
+    report(f"Monte Carlo, {args.runs} runs x {sc.n_steps} steps", t)
+
+
+if __name__ == "__main__":
+    main()
