@@ -253,3 +253,35 @@ def load_config(path: str | Path | None = None) -> Config:
         return Config.from_flat(_flatten(tree))
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from exc
+
+
+#: One-line descriptions of the parameters (ROS parameter descriptors, docs/parameters.md).
+PARAMETER_DOCS = {
+    "model.cart_mass_kg": "cart (cup) mass M, kg",
+    "model.ball_mass_kg": "ball (pendulum) mass m, kg",
+    "model.arm_mass_kg": "arm mass M_arm, kg",
+    "model.ref_mass_kg": "muscle-driven reference mass M_ref, kg",
+    "model.length_m": "pendulum length l, m",
+    "model.gravity_m_per_s2": "gravity g, m/s^2",
+    "model.k_h_n_per_m": "arm stiffness k_h, N/m",
+    "model.b_h_n_s_per_m": "arm damping b_h, N s/m",
+    "model.tau_s": "muscle time constant tau, s",
+    "model.coupling": "cart-pendulum coupling G (1 = physical, 0 = rigid)",
+    "task.distance_m": "start-to-target distance, m",
+    "task.block_3_movement_s": "movement duration of block 3, s",
+    "task.block_4_movement_s": "movement duration of block 4, s",
+    "task.hold_s": "hold at the target after the movement, s",
+    "task.dt_s": "time step, s (100 Hz loop at 0.01)",
+    "task.discretisation": "euler (paper eq. 9) or zoh (exact zero-order hold)",
+    "sensing.delay_steps": "sensory delay, steps of dt",
+    "sensing.observed": "sensed state channels",
+    "sensing.sensory_std": "sensory noise sd per sensed channel, state units",
+    "noise.motor_scale": "signal-dependent motor noise: sd of eps in B(1 + c eps)u, dimensionless",
+    "noise.process_std": "additive process noise sd per state, state units per s (C0 = dt diag)",
+    "noise.estimation_std": "internal estimation noise sd per state and step, state units",
+    "cost.effort_weight": "effort weight R",
+    "cost.hold_steps": "time points at the end of the horizon with a state cost",
+    "cost.hold_weights": "state cost weights on x, xdot, phi, phidot in the hold",
+    "solver.rel_tol": "relative cost change that stops the kalman_lqg iteration",
+    "solver.max_iter": "iteration cap of kalman_lqg",
+}

@@ -1,0 +1,77 @@
+"""Clock driver: advances /clock by one step only when every loop node has handled the step.
+
+Step k is handled when the driver has seen the state, observation and estimate of step k and
+(for k < N) the command of step k. A step that does not complete within
+``lockstep.step_timeout_s`` ends the run with an error naming the nodes that did not answer.
+Progress goes to stdout as ``progress K/N`` lines.
+"""
+from __future__ import annotations
+
+import time
+
+from cupball_plant.ros_io import (CLOCK_TOPIC, COMMAND_TOPIC, LOCKSTEP_QOS, LOOP_TOPICS,
+                                  PUBLISHER_OF, LoopNode, set_stamp)
+from cupball_bringup.recording import stamp_ns
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock as WallClock, ClockType
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+
+class ClockNode(LoopNode):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("clock", **kwargs)
+        self.step_timeout_s = self.declare_parameter(
+            "lockstep.step_timeout_s", 5.0,
+            ParameterDescriptor(description="seconds a step may take before the run fails")).value
+        self.k = -1
+        self.seen = {t: set() for t in LOOP_TOPICS}
+        self.pub = self.create_publisher(Clock, CLOCK_TOPIC, LOCKSTEP_QOS)
+        self.subs = [self.create_subscription(JointState, t, self._on(t), LOCKSTEP_QOS, raw=True)
+                     for t in LOOP_TOPICS]
+        self.last_progress = time.monotonic()
+        self.watchdog = self.create_timer(0.1, self.check_stall,
+                                          clock=WallClock(clock_type=ClockType.STEADY_TIME))
+        self._report_every = max(1, self.n_steps // 10)
+
+    def link_endpoints(self):
+        return [self.pub], self.subs
+
+    def start(self) -> None:
+        self.advance()
+
+    def _on(self, topic: str):
+        def callback(data: bytes) -> None:
+            self.seen[topic].add(stamp_ns(data) // self.spec.dt_ns)
+            if self.complete(self.k):
+                self.advance()
+        return callback
+
+    def pending(self, k: int) -> list[str]:
+        topics = [t for t in LOOP_TOPICS if not (t == COMMAND_TOPIC and k == self.n_steps)]
+        return [t for t in topics if k not in self.seen[t]]
+
+    def complete(self, k: int) -> bool:
+        return k >= 0 and not self.pending(k)
+
+    def advance(self) -> None:
+        while self.k < 0 or (self.complete(self.k) and not self.done):
+            if self.k == self.n_steps:
+                self.done = True
+                print(f"progress {self.k}/{self.n_steps}", flush=True)
+                return
+            self.k += 1
+            msg = Clock()
+            set_stamp(msg.clock, self.k, self.spec.dt_ns)
+            self.pub.publish(msg)
+            self.last_progress = time.monotonic()
+            if self.k % self._report_every == 0:
+                print(f"progress {self.k}/{self.n_steps}", flush=True)
+
+    def check_stall(self) -> None:
+        if self.done or self.error:
+            return
+        if time.monotonic() - self.last_progress > self.step_timeout_s:
+            late = sorted({PUBLISHER_OF[t] for t in self.pending(self.k)})
+            self.error = (f"step {self.k} (t = {self.k * self.spec.scenario.dt_s:.2f} s) did not complete "
+                          f"within {self.step_timeout_s} s: no answer from {', '.join(late)}")

@@ -1,0 +1,209 @@
+"""Launch the cupball graph from Python: each node in its own process, or all in one.
+
+``run_graph`` starts the plant, sensor, estimator, controller, clock driver and recorder,
+waits for discovery, runs one scenario in lockstep, writes the recording and shuts every
+process down. If a node dies or a step times out it names the node, stops the others (the
+recorder closes a readable partial recording) and raises ``GraphError``.
+
+Every run gets its own ``ROS_DOMAIN_ID`` (1-101, held by a lock file for the run's duration)
+and DDS discovery restricted to localhost (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``).
+"""
+from __future__ import annotations
+
+import fcntl
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from cupball_plant.params import Config, load_config
+from cupball_plant.scenario import Scenario
+from ofc_controller.problem import solve_scenario
+
+NODES = {
+    "plant": "cupball_plant.plant_node:PlantNode",
+    "sensor": "cupball_sensor.sensor_node:SensorNode",
+    "estimator": "estimator.estimator_node:EstimatorNode",
+    "clock": "cupball_bringup.clock_node:ClockNode",
+    "recorder": "cupball_bringup.recorder_node:RecorderNode",
+}
+CONTROLLERS = {
+    "ofc": "ofc_controller.controller_node:OFCControllerNode",
+    "replay": "cupball_bringup.replay_controller_node:ReplayControllerNode",
+}
+PROFILE = Path(__file__).with_name("fastdds_profile.xml")
+DOMAIN_LOCKS = Path(tempfile.gettempdir()) / "cupball-domains"
+MAX_DOMAIN_ID = 101  # higher ids collide with the ephemeral port range (reference note)
+
+
+class GraphError(RuntimeError):
+    """A graph run failed; ``bag_dir`` holds whatever was recorded."""
+
+    def __init__(self, message: str, bag_dir: Path | None = None) -> None:
+        super().__init__(message)
+        self.bag_dir = bag_dir
+
+
+@dataclass
+class RunResult:
+    bag_dir: Path
+    seconds: float
+    n_steps: int
+    runs: int
+    domain_id: int
+    logs: dict[str, str] = field(default_factory=dict)
+
+
+def controller_class(name: str) -> str:
+    """``ofc``, ``replay`` or any ``module:Class`` implementing the controller contract."""
+    if name in CONTROLLERS:
+        return CONTROLLERS[name]
+    if ":" in name:
+        return name
+    raise ValueError(f"controller = {name!r}: expected one of {sorted(CONTROLLERS)} or 'module:Class'")
+
+
+class DomainLease:
+    """Hold a free ROS_DOMAIN_ID for this process (an flock'ed file per id)."""
+
+    def __init__(self, preferred: int | None = None) -> None:
+        DOMAIN_LOCKS.mkdir(parents=True, exist_ok=True)
+        start = preferred or (os.getpid() % MAX_DOMAIN_ID) + 1
+        for offset in range(MAX_DOMAIN_ID):
+            candidate = (start - 1 + offset) % MAX_DOMAIN_ID + 1
+            fh = open(DOMAIN_LOCKS / f"{candidate}.lock", "w")
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                fh.close()
+                continue
+            self.domain_id, self._fh = candidate, fh
+            return
+        raise GraphError(f"no free ROS_DOMAIN_ID in 1..{MAX_DOMAIN_ID}")
+
+    def release(self) -> None:
+        self._fh.close()
+
+
+def ros_environment(domain_id: int) -> dict[str, str]:
+    """Environment of every node process: own domain, localhost discovery, quick announcements."""
+    env = dict(os.environ)
+    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               FASTRTPS_DEFAULT_PROFILES_FILE=str(PROFILE), RMW_IMPLEMENTATION="rmw_fastrtps_cpp")
+    env.setdefault("ROS_LOG_DIR", str(Path(tempfile.gettempdir()) / "cupball-ros-log"))
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    return env
+
+
+def _nested(flat: dict) -> dict:
+    tree: dict = {}
+    for key, value in flat.items():
+        *path, leaf = key.split(".")
+        node = tree
+        for part in path:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return tree
+
+
+def write_parameters(path: Path, cfg: Config, run: dict) -> None:
+    """The run's ROS parameter file: the configuration plus run, recorder and lockstep settings."""
+    flat = {**cfg.to_flat(), **run}
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": _nested(flat)}}, sort_keys=False))
+
+
+def run_graph(out: str | Path, internal_model: str = "full", block: int = 3, runs: int = 10,
+              seed: int = 0, config: Config | str | Path | None = None, controller: str = "ofc",
+              single_process: bool = False, step_timeout_s: float = 5.0,
+              parameters: dict | None = None, domain_id: int | None = None,
+              progress: Callable[[int, int], None] | None = None) -> RunResult:
+    """Run one scenario through the graph and record it into the new bag directory ``out``."""
+    cfg = config if isinstance(config, Config) else load_config(config)
+    sc = Scenario(cfg, internal_model, block)
+    if not (isinstance(runs, int) and runs >= 1):
+        raise ValueError(f"runs = {runs!r}: expected a positive integer")
+    out = Path(out).resolve()
+    if out.exists() and any(out.iterdir()):
+        raise FileExistsError(f"{out} exists and is not empty; choose a new output folder")
+    solve_scenario(sc)  # solve once here; the nodes read the gains from the cache
+    classes = {**NODES, "controller": controller_class(controller)}
+    lease = DomainLease(domain_id)
+    work = Path(tempfile.mkdtemp(prefix="cupball-run-"))
+    params = work / "params.yaml"
+    write_parameters(params, cfg, {
+        "run.internal_model": internal_model, "run.block": block, "run.runs": runs, "run.seed": seed,
+        "recorder.output": str(out), "recorder.controller": controller,
+        "lockstep.step_timeout_s": float(step_timeout_s), **(parameters or {})})
+    groups = {"graph": list(classes.values())} if single_process else {k: [v] for k, v in classes.items()}
+    env = ros_environment(lease.domain_id)
+    t0 = time.monotonic()
+    procs: dict[str, subprocess.Popen] = {}
+    logs = {name: work / f"{name}.log" for name in groups}
+    try:
+        for name, cls in groups.items():
+            procs[name] = subprocess.Popen(
+                [sys.executable, "-m", "cupball_bringup.host", *cls, "--ros-args", "--params-file",
+                 str(params), "-p", "use_sim_time:=true"],
+                env=env, stdout=subprocess.PIPE if "clock" in name or name == "graph" else subprocess.DEVNULL,
+                stderr=open(logs[name], "w"), text=True)
+        driver = procs["graph" if single_process else "clock"]
+        reader = threading.Thread(target=_read_progress, args=(driver, progress), daemon=True)
+        reader.start()
+        failure = _supervise(procs, logs)
+        reader.join(timeout=1.0)
+    finally:
+        _stop(procs)
+        lease.release()
+    if failure:
+        raise GraphError(f"{failure}; partial recording kept in {out}", out)
+    return RunResult(out, time.monotonic() - t0, sc.n_steps, runs, lease.domain_id,
+                     {k: v.read_text() for k, v in logs.items()})
+
+
+def _read_progress(proc: subprocess.Popen, progress) -> None:
+    for line in proc.stdout:
+        if line.startswith("progress ") and progress is not None:
+            k, n = line.split()[1].split("/")
+            progress(int(k), int(n))
+
+
+def _tail(path: Path, lines: int = 3) -> str:
+    text = [l for l in path.read_text().splitlines() if l.strip() and "lark" not in l]
+    errors = [l for l in text if l.startswith("error:")]
+    return " | ".join((errors or text)[-lines:])
+
+
+def _supervise(procs: dict[str, subprocess.Popen], logs: dict[str, Path]) -> str | None:
+    """Wait for every process; return a message naming the first one that failed."""
+    while True:
+        codes = {name: p.poll() for name, p in procs.items()}
+        for name, code in codes.items():
+            if code not in (None, 0):
+                how = f"was killed by signal {-code}" if code < 0 else f"exited with status {code}"
+                detail = _tail(logs[name])
+                return f"node process '{name}' {how}" + (f": {detail}" if detail else "")
+        if all(code == 0 for code in codes.values()):
+            return None
+        time.sleep(0.02)
+
+
+def _stop(procs: dict[str, subprocess.Popen], grace_s: float = 3.0) -> None:
+    """SIGTERM the processes still running (the recorder then closes its file), then SIGKILL."""
+    for p in procs.values():
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    for p in procs.values():
+        try:
+            p.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()

@@ -1,0 +1,54 @@
+"""Recorder: writes every loop topic and /clock, as received (serialized CDR), into MCAP.
+
+Finishes when every topic has its N+1 (commands: N) messages; on shutdown before that (a
+node died, the run was stopped) it closes the file as an incomplete but readable recording.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from cupball_plant.ros_io import CLOCK_TOPIC, COMMAND_TOPIC, LOCKSTEP_QOS, LOOP_TOPICS, LoopNode
+from cupball_bringup.recording import VERSION, RecordingWriter, stamp_ns
+from rcl_interfaces.msg import ParameterDescriptor
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+TOPIC_TYPES = {CLOCK_TOPIC: "rosgraph_msgs/msg/Clock",
+               **{t: "sensor_msgs/msg/JointState" for t in LOOP_TOPICS}}
+
+
+class RecorderNode(LoopNode):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("recorder", **kwargs)
+        out = self.declare_parameter("recorder.output", "",
+                                     ParameterDescriptor(description="bag directory to create")).value
+        controller = self.declare_parameter(
+            "recorder.controller", "ofc", ParameterDescriptor(description="controller name, for the record")).value
+        if not out:
+            raise ValueError("recorder.output is empty: give the bag directory to write")
+        s = self.spec
+        run_info = {"software_version": VERSION, "internal_model": s.scenario.internal_model,
+                    "block": s.scenario.block, "runs": s.runs, "seed": s.seed, "controller": controller,
+                    "n_steps": self.n_steps, "dt_s": s.scenario.dt_s,
+                    "parameters": json.loads(json.dumps(s.scenario.config.to_flat()))}
+        self.writer = RecordingWriter(Path(out), TOPIC_TYPES, run_info)
+        self.stamps = {t: set() for t in TOPIC_TYPES}
+        self.expected = {t: self.n_steps + (0 if t == COMMAND_TOPIC else 1) for t in TOPIC_TYPES}
+        self.subs = [self.create_subscription(Clock if t == CLOCK_TOPIC else JointState, t,
+                                              self._on(t), LOCKSTEP_QOS, raw=True) for t in TOPIC_TYPES]
+
+    def link_endpoints(self):
+        return [], self.subs
+
+    def _on(self, topic: str):
+        def callback(data: bytes) -> None:
+            t = stamp_ns(data)
+            if t not in self.stamps[topic]:  # a repeat (re-delivery) is written once
+                self.stamps[topic].add(t)
+                self.writer.write(topic, data, t)
+            self.done = self.writer.counts == self.expected
+        return callback
+
+    def close(self) -> None:
+        self.writer.close(complete=self.done)

@@ -1,0 +1,67 @@
+"""Host cupball nodes in this process: init, wait for links, spin until every duty is done.
+
+Used by each node's ``main()`` (one node per process) and by ``cupball_bringup.host`` (any
+set of nodes in one process). Exit status: 0 done, 1 a node failed, 3 a step timed out,
+130 interrupted.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+
+from .ros_io import make_executor, wait_for_links
+
+
+class StepTimeout(RuntimeError):
+    """A lockstep step did not complete in time (raised by the clock driver)."""
+
+
+def host(node_classes, args=None, link_timeout_s: float = 20.0) -> int:
+    context = rclpy.Context()
+    rclpy.init(args=args if args is not None else sys.argv, context=context)
+    signal.signal(signal.SIGTERM, lambda *_: context.try_shutdown())
+    nodes = []
+    code = 0
+    try:
+        executor = make_executor(context)
+        nodes = [cls(context=context) for cls in node_classes]
+        for node in nodes:
+            executor.add_node(node)
+        for node in nodes:
+            pubs, subs = node.link_endpoints()
+            wait_for_links(node, executor, pubs, subs, timeout_s=link_timeout_s)
+        for node in nodes:
+            if hasattr(node, "start"):
+                node.start()
+        while context.ok() and not all(n.done for n in nodes):
+            executor.spin_once(timeout_sec=0.1)
+            failed = [n for n in nodes if n.error]
+            if failed:
+                raise StepTimeout("; ".join(n.error for n in failed))
+        for node in nodes:
+            node.flush()
+        if not all(n.done for n in nodes):
+            code = 130
+    except StepTimeout as exc:
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        code = 3
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 130
+    except Exception as exc:  # a node that fails says which and why, then the process exits 1
+        name = nodes[-1].get_name() if nodes else ",".join(c.__name__ for c in node_classes)
+        print(f"error: node {name}: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
+        code = 1
+    finally:
+        for node in nodes:
+            if hasattr(node, "close"):
+                node.close()
+            node.destroy_node()
+        context.try_shutdown()
+    return code
+
+
+def main_for(node_class, args=None) -> int:
+    return host([node_class], args)

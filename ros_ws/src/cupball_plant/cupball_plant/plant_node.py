@@ -1,0 +1,57 @@
+"""Plant node: the true full-model dynamics with process and signal-dependent noise.
+
+Publishes the true state x[k] on /cupball/plant/state once /clock has reached k*dt; applies
+the command u[k] from /cupball/controller/command to compute x[k+1].
+"""
+from __future__ import annotations
+
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from .dynamics import TruePlant
+from .ros_io import (CLOCK_TOPIC, COMMAND_TOPIC, LOCKSTEP_QOS, STATE_TOPIC, LoopNode, decode,
+                     encode, step_of)
+from .node_main import main_for
+
+
+class PlantNode(LoopNode):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("plant", **kwargs)
+        s = self.spec
+        self.plant = TruePlant(s.scenario, s.seed, s.runs)
+        self.states = s.scenario.plant.states
+        self.k = 0           # step of self.plant.x
+        self.clock_k = -1    # latest step the clock allows
+        self.published = -1
+        self.commands: dict[int, JointState] = {}
+        self.pub = self.create_publisher(JointState, STATE_TOPIC, LOCKSTEP_QOS)
+        self.sub_clock = self.create_subscription(Clock, CLOCK_TOPIC, self.on_clock, LOCKSTEP_QOS)
+        self.sub_cmd = self.create_subscription(JointState, COMMAND_TOPIC, self.on_command, LOCKSTEP_QOS)
+
+    def link_endpoints(self):
+        return [self.pub], [self.sub_clock, self.sub_cmd]
+
+    def on_clock(self, msg: Clock) -> None:
+        self.clock_k = max(self.clock_k, step_of(msg, self.spec.dt_ns))
+        self.advance()
+
+    def on_command(self, msg: JointState) -> None:
+        self.commands.setdefault(step_of(msg, self.spec.dt_ns), msg)
+        self.advance()
+
+    def advance(self) -> None:
+        """Publish x[k] once the clock allows; apply u[k] once x[k] is out (either order)."""
+        while True:
+            if self.published < self.k <= self.clock_k:
+                self.pub.publish(encode(self.k, self.spec.dt_ns, self.states, self.plant.x))
+                self.published = self.k
+                self.done = self.k == self.n_steps
+            if self.published == self.k and self.k in self.commands:
+                self.plant.step(decode(self.commands.pop(self.k)))  # the numerics: x[k+1]
+                self.k += 1
+                continue
+            return
+
+
+def main(args=None) -> int:
+    return main_for(PlantNode, args)

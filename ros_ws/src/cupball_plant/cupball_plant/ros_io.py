@@ -1,0 +1,154 @@
+"""ROS plumbing shared by every cupball node: topics, QoS, message codec, parameters, spinning.
+
+Message layout (every loop topic is ``sensor_msgs/JointState``): ``header.stamp`` is the
+simulation time k*dt of the step; ``name`` lists the state or channel names once;
+``position`` holds ``runs x len(name)`` values, run-major (row r is run r). A batch of one
+run is an ordinary JointState.
+"""
+from __future__ import annotations
+
+import array
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from .params import Config
+from .scenario import Scenario
+
+NAMESPACE = "/cupball"
+CLOCK_TOPIC = "/clock"
+STATE_TOPIC = f"{NAMESPACE}/plant/state"
+OBSERVATION_TOPIC = f"{NAMESPACE}/sensor/observation"
+ESTIMATE_TOPIC = f"{NAMESPACE}/estimator/estimate"
+COMMAND_TOPIC = f"{NAMESPACE}/controller/command"
+LOOP_TOPICS = (STATE_TOPIC, OBSERVATION_TOPIC, ESTIMATE_TOPIC, COMMAND_TOPIC)
+#: Which node publishes each loop topic (to name the culprit of a stalled step).
+PUBLISHER_OF = {CLOCK_TOPIC: "clock", STATE_TOPIC: "plant", OBSERVATION_TOPIC: "sensor",
+                ESTIMATE_TOPIC: "estimator", COMMAND_TOPIC: "controller"}
+
+#: Lockstep QoS: nothing may be lost, late-matched readers get the history (start-up).
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+RUN_PARAMETERS = {
+    "run.internal_model": ("full", "internal model of estimator and controller: full | no_impedance | rigid"),
+    "run.block": (3, "experimental block: 3 (1.50 s movement) or 4 (1.36 s)"),
+    "run.runs": (10, "stochastic runs carried together in every message (batch size)"),
+    "run.seed": (0, "seed of the noise streams"),
+}
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """What one graph run simulates: the configuration, the scenario, batch size and seed."""
+
+    scenario: Scenario
+    runs: int
+    seed: int
+
+    @property
+    def dt_ns(self) -> int:
+        return round(self.scenario.dt_s * 1e9)
+
+
+def declare_run_parameters(node: Node) -> RunSpec:
+    """Declare every configuration and run parameter (typed, described) and read them back."""
+    values: dict[str, Any] = {}
+    for name, default in Config().to_flat().items():
+        values[name] = node.declare_parameter(
+            name, default, ParameterDescriptor(description=describe(name))).value
+    run = {name: node.declare_parameter(name, default, ParameterDescriptor(description=text)).value
+           for name, (default, text) in RUN_PARAMETERS.items()}
+    cfg = Config.from_flat(values)
+    sc = Scenario(cfg, run["run.internal_model"], run["run.block"])
+    return RunSpec(sc, run["run.runs"], run["run.seed"])
+
+
+def describe(name: str) -> str:
+    from .params import PARAMETER_DOCS
+
+    return PARAMETER_DOCS.get(name, name)
+
+
+def step_of(msg, dt_ns: int) -> int:
+    """Step index k of a stamped message (stamp = k * dt)."""
+    stamp = msg.header.stamp if hasattr(msg, "header") else msg.clock
+    return round((stamp.sec * 1_000_000_000 + stamp.nanosec) / dt_ns)
+
+
+def set_stamp(stamp, k: int, dt_ns: int) -> None:
+    t = k * dt_ns
+    stamp.sec, stamp.nanosec = divmod(t, 1_000_000_000)
+
+
+def encode(k: int, dt_ns: int, names, values: np.ndarray) -> JointState:
+    """A JointState for step k holding values (runs, len(names))."""
+    msg = JointState()
+    set_stamp(msg.header.stamp, k, dt_ns)
+    msg.name = list(names)
+    msg.position = array.array("d", np.ascontiguousarray(values, dtype=float).tobytes())
+    return msg
+
+
+def decode(msg: JointState) -> np.ndarray:
+    """(runs, len(name)) values of a loop message."""
+    return np.frombuffer(msg.position, dtype=float).reshape(-1, len(msg.name)).copy()
+
+
+def wait_for_links(node: Node, executor, publishers=(), subscriptions=(), timeout_s: float = 10.0) -> None:
+    """Wait until every publisher sees a subscriber and every subscription a publisher.
+
+    Raises TimeoutError naming the unmatched topics.
+    """
+    deadline = time.monotonic() + timeout_s
+    while True:
+        missing = [p.topic_name for p in publishers if p.get_subscription_count() < 1]
+        missing += [s.topic_name for s in subscriptions if node.count_publishers(s.topic_name) < 1]
+        if not missing:
+            return
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"{node.get_name()}: no peer on {sorted(set(missing))} after {timeout_s} s")
+        executor.spin_once(timeout_sec=0.02)
+
+
+def make_executor(context):
+    """EventsExecutor (fast, experimental), or SingleThreadedExecutor if it is unavailable."""
+    try:
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    except Exception:  # pragma: no cover - depends on the rclpy build
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor(context=context)
+
+
+class LoopNode(Node):
+    """Base of the loop nodes: declares the run parameters, tracks when its duty is done."""
+
+    def __init__(self, name: str, **kwargs) -> None:
+        super().__init__(name, **kwargs)
+        self.spec = declare_run_parameters(self)
+        self.done = False
+        self.error: str | None = None
+
+    @property
+    def n_steps(self) -> int:
+        return self.spec.scenario.n_steps
+
+    def link_endpoints(self):
+        """(publishers, subscriptions) that must be matched before the run starts."""
+        return [], []
+
+    def flush(self, timeout_s: float = 5.0) -> None:
+        """Block until every subscriber acknowledged what this node published."""
+        from rclpy.duration import Duration
+
+        for pub in self.publishers:
+            pub.wait_for_all_acked(Duration(seconds=timeout_s))
