@@ -18,3 +18,6 @@ def config():
     from cupball_plant.params import load_config
 
     return load_config()
+
+
+pytest_plugins = ["cupball_bringup.testing"]

@@ -97,7 +97,8 @@ def ros_environment(domain_id: int) -> dict[str, str]:
     """Environment of every node process: own domain, localhost discovery, quick announcements."""
     env = dict(os.environ)
     env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               FASTRTPS_DEFAULT_PROFILES_FILE=str(PROFILE), RMW_IMPLEMENTATION="rmw_fastrtps_cpp")
+               FASTRTPS_DEFAULT_PROFILES_FILE=str(PROFILE), RMW_IMPLEMENTATION="rmw_fastrtps_cpp",
+               FASTDDS_BUILTIN_TRANSPORTS="UDPv4")  # no shared-memory segments left by a killed node
     env.setdefault("ROS_LOG_DIR", str(Path(tempfile.gettempdir()) / "cupball-ros-log"))
     env.pop("ROS_LOCALHOST_ONLY", None)
     return env
@@ -147,13 +148,14 @@ def run_graph(out: str | Path, internal_model: str = "full", block: int = 3, run
     t0 = time.monotonic()
     procs: dict[str, subprocess.Popen] = {}
     logs = {name: work / f"{name}.log" for name in groups}
+    log_files = {name: open(path, "w") for name, path in logs.items()}
     try:
         for name, cls in groups.items():
             procs[name] = subprocess.Popen(
                 [sys.executable, "-m", "cupball_bringup.host", *cls, "--ros-args", "--params-file",
                  str(params), "-p", "use_sim_time:=true"],
                 env=env, stdout=subprocess.PIPE if "clock" in name or name == "graph" else subprocess.DEVNULL,
-                stderr=open(logs[name], "w"), text=True)
+                stderr=log_files[name], text=True)
         driver = procs["graph" if single_process else "clock"]
         reader = threading.Thread(target=_read_progress, args=(driver, progress), daemon=True)
         reader.start()
@@ -161,6 +163,11 @@ def run_graph(out: str | Path, internal_model: str = "full", block: int = 3, run
         reader.join(timeout=1.0)
     finally:
         _stop(procs)
+        for fh in log_files.values():
+            fh.close()
+        for p in procs.values():
+            if p.stdout:
+                p.stdout.close()
         lease.release()
     if failure:
         raise GraphError(f"{failure}; partial recording kept in {out}", out)

@@ -16,7 +16,9 @@ import struct
 import sys
 from pathlib import Path
 
+import numpy as np
 import yaml
+from dataclasses import dataclass
 from mcap.writer import CompressionType, Writer
 
 VERSION = "0.1.0"
@@ -98,7 +100,8 @@ class RecordingWriter:
         self.dir.mkdir(parents=True, exist_ok=True)
         self.path = self.dir / f"{self.dir.name}_0.mcap"
         self._fh = open(self.path, "wb")
-        self._writer = Writer(self._fh, compression=CompressionType.NONE)
+        # Small chunks: a crash loses at most the last 64 KiB of messages.
+        self._writer = Writer(self._fh, compression=CompressionType.NONE, chunk_size=64 * 1024)
         self._writer.start(profile="ros2", library=f"cupball {VERSION}")
         self.topics, self.run_info = topics, run_info
         self._channels: dict[str, int] = {}
@@ -216,3 +219,54 @@ def read_messages(path: str | Path):
     info = json.loads(metadata["cupball"]["run_info"]) if "cupball" in metadata else {}
     complete = not truncated and bool(info.get("complete", False))
     return messages, metadata, complete
+
+
+TOPICS = {"x": "/cupball/plant/state", "y": "/cupball/sensor/observation",
+          "xhat": "/cupball/estimator/estimate", "u": "/cupball/controller/command"}
+
+
+@dataclass(frozen=True)
+class Recording:
+    """Time-aligned arrays of one recording, time axis second (stamps t_s = k dt).
+
+    x (runs, K, 7) true states; y (runs, K, k) observations; xhat (runs, K, n_int)
+    estimates; u (runs, K_u, p) commands. On an incomplete recording K is the number of
+    steps for which every loop topic is present; ``complete`` says whether the run finished.
+    """
+
+    path: Path
+    t_s: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    xhat: np.ndarray
+    u: np.ndarray
+    names: dict
+    run_info: dict
+    complete: bool
+
+
+def read_recording(path: str | Path) -> Recording:
+    """Read a cupball recording; raises RecordingError naming the file and what is missing."""
+    messages, metadata, complete = read_messages(path)
+    missing = [t for t in TOPICS.values() if t not in messages]
+    if missing:
+        raise RecordingError(f"{mcap_file(path)}: not a cupball recording, missing topics {missing}")
+    info = json.loads(metadata["cupball"]["run_info"]) if "cupball" in metadata else {}
+    arrays, names, steps = {}, {}, {}
+    for key, topic in TOPICS.items():
+        by_stamp = {}
+        for t, m in messages[topic]:
+            by_stamp.setdefault(t, m)
+        stamps = sorted(by_stamp)
+        msgs = [by_stamp[t] for t in stamps]
+        names[key] = list(msgs[0].name) if msgs else []
+        arrays[key] = (np.stack([np.asarray(m.position, dtype=float).reshape(-1, len(m.name)) for m in msgs], axis=1)
+                       if msgs else np.zeros((0, 0, 0)))
+        steps[key] = stamps
+    K = min(len(steps[k]) for k in ("x", "y", "xhat"))
+    dt = info.get("dt_s", 0.01)
+    for key in ("x", "y", "xhat"):
+        arrays[key] = arrays[key][:, :K]
+    arrays["u"] = arrays["u"][:, :min(arrays["u"].shape[1], K)] if arrays["u"].size else arrays["u"]
+    return Recording(Path(path), np.arange(K) * dt, arrays["x"], arrays["y"], arrays["xhat"], arrays["u"],
+                     names, info, complete)

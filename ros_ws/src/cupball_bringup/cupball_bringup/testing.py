@@ -1,0 +1,34 @@
+"""pytest fixture for integration tests against a running cupball graph.
+
+In your ``conftest.py``: ``pytest_plugins = ["cupball_bringup.testing"]``; then::
+
+    def test_my_controller(cupball_graph):
+        rec = cupball_graph(controller="my_pkg.my_node:MyController", runs=2)
+        assert rec.complete and rec.x.shape == (2, 201, 7)
+
+``cupball_graph(**kwargs)`` runs ``launch.run_graph`` (same keyword arguments) into a fresh
+folder under the test's tmp_path, on its own ROS domain with localhost discovery, and returns
+the ``Recording`` it wrote.
+"""
+from __future__ import annotations
+
+import itertools
+import os
+
+import pytest
+
+from .launch import run_graph
+from .recording import read_recording
+
+
+@pytest.fixture
+def cupball_graph(tmp_path):
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    counter = itertools.count()
+
+    def run(**kwargs):
+        out = kwargs.pop("out", tmp_path / f"run_{next(counter)}")
+        result = run_graph(out, **kwargs)
+        return read_recording(result.bag_dir)
+
+    return run

@@ -1,0 +1,170 @@
+"""Integration tests on the topic graph (multi-process and single-process layouts)."""
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cupball_bringup.batch import simulate
+from cupball_bringup.launch import GraphError, run_graph
+from cupball_bringup.recording import read_messages, read_recording
+from cupball_plant.scenario import Scenario
+
+LOOP = {"/clock": "rosgraph_msgs/msg/Clock", "/cupball/plant/state": "sensor_msgs/msg/JointState",
+        "/cupball/sensor/observation": "sensor_msgs/msg/JointState",
+        "/cupball/estimator/estimate": "sensor_msgs/msg/JointState",
+        "/cupball/controller/command": "sensor_msgs/msg/JointState"}
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """One block-4 run of 3 runs per layout (rigid model, seed 7), shared by the tests below."""
+    base = tmp_path_factory.mktemp("graph")
+    return {layout: run_graph(base / layout, "rigid", 4, 3, 7, single_process=(layout == "single")).bag_dir
+            for layout in ("multi", "single")}
+
+
+@pytest.mark.parametrize("layout", ["multi", "single"])
+def test_graph_equals_batch_simulator(recorded, config, layout):
+    rec = read_recording(recorded[layout])
+    ref = simulate(Scenario(config, "rigid", 4), runs=3, seed=7)
+    assert rec.complete
+    for key in ("x", "y", "xhat", "u"):
+        got, want = getattr(rec, key), getattr(ref, key)
+        assert got.shape == want.shape
+        assert np.max(np.abs(got - want)) <= 1e-12, key  # the issue's bound; observed: exactly 0
+
+
+@pytest.mark.parametrize("layout", ["multi", "single"])
+def test_topics_types_counts_and_stamps(recorded, layout):
+    from mcap.reader import make_reader
+
+    path = next(Path(recorded[layout]).glob("*.mcap"))
+    with open(path, "rb") as fh:
+        reader = make_reader(fh)
+        header, summary = reader.get_header(), reader.get_summary()
+    assert header.profile == "ros2"
+    topics = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+    assert topics == LOOP
+    assert all(c.message_encoding == "cdr" and "topic_type_hash" in c.metadata
+               and "offered_qos_profiles" in c.metadata for c in summary.channels.values())
+    assert all(s.encoding == "ros2msg" for s in summary.schemas.values())
+    messages, _, complete = read_messages(recorded[layout])
+    n_steps = 186
+    dt_ns = 10_000_000
+    for topic, msgs in messages.items():
+        expected = n_steps if topic.endswith("command") else n_steps + 1
+        stamps = [t for t, _ in msgs]
+        assert len(msgs) == expected, topic                        # nothing dropped or doubled
+        assert stamps == [k * dt_ns for k in range(expected)], topic  # k*dt, no gaps
+    assert complete
+
+
+def test_recording_opens_with_rosbags(recorded):
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([Path(recorded["multi"])]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts["/cupball/plant/state"] == 187 and counts["/cupball/controller/command"] == 186
+        conn = next(c for c in reader.connections if c.topic == "/cupball/plant/state")
+        _, stamp, raw = next(reader.messages(connections=[conn]))
+        msg = reader.deserialize(raw, conn.msgtype)
+        assert list(msg.name)[:2] == ["x", "xdot"] and len(msg.position) == 3 * 7 and stamp == 0
+
+
+def test_run_info_is_recorded(recorded, config):
+    rec = read_recording(recorded["single"])
+    info = rec.run_info
+    assert (info["internal_model"], info["block"], info["runs"], info["seed"]) == ("rigid", 4, 3, 7)
+    assert info["parameters"] == config.to_flat() and info["software_version"]
+
+
+def test_replay_controller_reproduces_recorded_commands(recorded, cupball_graph):
+    source = read_recording(recorded["single"])
+    rec = cupball_graph(internal_model="rigid", block=4, runs=3, seed=7, controller="replay",
+                        parameters={"replay.recording": str(recorded["single"])})
+    assert rec.run_info["controller"] == "replay"
+    np.testing.assert_array_equal(rec.u, source.u)
+    np.testing.assert_array_equal(rec.x, source.x)  # same seed, same commands: same plant
+
+
+def test_user_controller_by_module_path(cupball_graph, monkeypatch):
+    monkeypatch.setenv("PYTHONPATH", str(Path(__file__).parent) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    rec = cupball_graph(runs=1, block=4, controller="zero_controller:ZeroController", single_process=True)
+    assert np.all(rec.u == 0)
+    np.testing.assert_allclose(rec.x[0, :, 0], -0.25, atol=1e-2)  # only noise moves the cup
+
+
+def _children_running(fragment):
+    me = str(os.getpid())
+    for proc in Path("/proc").iterdir():
+        try:
+            if (proc / "stat").read_text().split()[3] == me and fragment in (proc / "cmdline").read_text():
+                yield int(proc.name)
+        except (OSError, IndexError):
+            continue
+
+
+def test_killed_node_fails_fast_and_keeps_partial_recording(tmp_path):
+    killed = {}
+
+    def progress(k, n):
+        if k >= 40 and not killed:
+            for pid in _children_running("SensorNode"):
+                os.kill(pid, signal.SIGKILL)
+                killed["t"] = time.monotonic()
+
+    with pytest.raises(GraphError, match="'sensor' was killed by signal 9") as err:
+        run_graph(tmp_path / "bag", "full", 3, 2, 0, progress=progress)
+    assert time.monotonic() - killed["t"] < 2.0
+    rec = read_recording(err.value.bag_dir)
+    assert not rec.complete and 40 <= rec.x.shape[1] < 201
+    ref = simulate(Scenario(rec_config(), "full", 3), runs=2, seed=0)
+    np.testing.assert_array_equal(rec.x, ref.x[:, :rec.x.shape[1]])  # what is there is right
+
+
+def rec_config():
+    from cupball_plant.params import load_config
+
+    return load_config()
+
+
+def test_parallel_runs_do_not_disturb_each_other(tmp_path, config):
+    results, errors = {}, []
+
+    def one(seed):
+        try:
+            results[seed] = read_recording(run_graph(tmp_path / f"s{seed}", "full", 4, 2, seed).bag_dir)
+        except Exception as exc:  # surfaced below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=one, args=(s,)) for s in (1, 2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    for seed, rec in results.items():
+        np.testing.assert_array_equal(rec.x, simulate(Scenario(config, "full", 4), 2, seed).x)
+
+
+def test_existing_output_is_never_overwritten(tmp_path):
+    out = tmp_path / "bag"
+    out.mkdir()
+    (out / "keep.txt").write_text("data")
+    with pytest.raises(FileExistsError, match="not empty"):
+        run_graph(out, runs=1)
+    assert (out / "keep.txt").read_text() == "data"
+    with pytest.raises(ValueError, match="controller = 'nope'"):
+        run_graph(tmp_path / "b2", controller="nope")
+
+
+def test_truncated_recording_reads_what_is_there(recorded, tmp_path):
+    src = next(Path(recorded["single"]).glob("*.mcap")).read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(src[: len(src) // 2])
+    rec = read_recording(cut)
+    assert not rec.complete and 10 < rec.x.shape[1] < 187
