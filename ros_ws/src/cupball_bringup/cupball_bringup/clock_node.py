@@ -38,6 +38,7 @@ class ClockNode(LoopNode):
         return [self.pub], self.subs
 
     def start(self) -> None:
+        self.t_start = time.perf_counter()
         self.advance()
 
     def _on(self, topic: str):
@@ -59,6 +60,7 @@ class ClockNode(LoopNode):
             if self.k == self.n_steps:
                 self.done = True
                 print(f"progress {self.k}/{self.n_steps}", flush=True)
+                print(f"lockstep_seconds {time.perf_counter() - self.t_start:.6f}", flush=True)
                 return
             self.k += 1
             msg = Clock()

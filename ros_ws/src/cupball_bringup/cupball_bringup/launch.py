@@ -59,6 +59,7 @@ class RunResult:
     n_steps: int
     runs: int
     domain_id: int
+    lockstep_s: float | None = None
     logs: dict[str, str] = field(default_factory=dict)
 
 
@@ -157,7 +158,8 @@ def run_graph(out: str | Path, internal_model: str = "full", block: int = 3, run
                 env=env, stdout=subprocess.PIPE if "clock" in name or name == "graph" else subprocess.DEVNULL,
                 stderr=log_files[name], text=True)
         driver = procs["graph" if single_process else "clock"]
-        reader = threading.Thread(target=_read_progress, args=(driver, progress), daemon=True)
+        timing: dict = {}
+        reader = threading.Thread(target=_read_progress, args=(driver, progress, timing), daemon=True)
         reader.start()
         failure = _supervise(procs, logs)
         reader.join(timeout=1.0)
@@ -172,11 +174,13 @@ def run_graph(out: str | Path, internal_model: str = "full", block: int = 3, run
     if failure:
         raise GraphError(f"{failure}; partial recording kept in {out}", out)
     return RunResult(out, time.monotonic() - t0, sc.n_steps, runs, lease.domain_id,
-                     {k: v.read_text() for k, v in logs.items()})
+                     timing.get("lockstep_s"), {k: v.read_text() for k, v in logs.items()})
 
 
-def _read_progress(proc: subprocess.Popen, progress) -> None:
+def _read_progress(proc: subprocess.Popen, progress, timing: dict) -> None:
     for line in proc.stdout:
+        if line.startswith("lockstep_seconds "):
+            timing["lockstep_s"] = float(line.split()[1])
         if line.startswith("progress ") and progress is not None:
             k, n = line.split()[1].split("/")
             progress(int(k), int(n))
