@@ -1,0 +1,19 @@
+"""The benchmark scripts run and print their figures (small sizes; speed is not asserted)."""
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+BENCH = Path(__file__).parents[1] / "bench"
+
+
+def test_numerics_benchmark_prints_figures():
+    out = subprocess.run([sys.executable, str(BENCH / "numerics.py"), "--runs", "50", "--repeats", "1"],
+                         capture_output=True, text=True, check=True).stdout
+    assert len(re.findall(r"median\s+\d+\.\d+ s", out)) == 3, out
+
+
+def test_graph_benchmark_prints_figures():
+    out = subprocess.run([sys.executable, str(BENCH / "graph.py"), "--repeats", "1", "--runs", "2"],
+                         capture_output=True, text=True, check=True).stdout
+    assert len(re.findall(r"\d+ steps/s", out)) == 4, out
