@@ -192,8 +192,15 @@ def _tail(path: Path, lines: int = 3) -> str:
     return " | ".join((errors or text)[-lines:])
 
 
-def _supervise(procs: dict[str, subprocess.Popen], logs: dict[str, Path]) -> str | None:
-    """Wait for every process; return a message naming the first one that failed."""
+def _supervise(procs: dict[str, subprocess.Popen], logs: dict[str, Path],
+               exit_grace_s: float = 10.0) -> str | None:
+    """Wait for every process; return a message naming the first one that failed.
+
+    Once the clock driver (or the single graph process) is done, the others must exit within
+    ``exit_grace_s``; one that does not is named and the run fails.
+    """
+    driver = "graph" if "graph" in procs else "clock"
+    driver_done_at = None
     while True:
         codes = {name: p.poll() for name, p in procs.items()}
         for name, code in codes.items():
@@ -203,6 +210,11 @@ def _supervise(procs: dict[str, subprocess.Popen], logs: dict[str, Path]) -> str
                 return f"node process '{name}' {how}" + (f": {detail}" if detail else "")
         if all(code == 0 for code in codes.values()):
             return None
+        if codes[driver] == 0:
+            driver_done_at = driver_done_at or time.monotonic()
+            if time.monotonic() - driver_done_at > exit_grace_s:
+                late = [n for n, c in codes.items() if c is None]
+                return f"node process(es) {late} did not exit {exit_grace_s} s after the last step"
         time.sleep(0.02)
 
 

@@ -11,6 +11,7 @@ import sys
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.task import Future
 
 from .ros_io import make_executor, wait_for_links
 
@@ -36,11 +37,20 @@ def host(node_classes, args=None, link_timeout_s: float = 20.0) -> int:
         for node in nodes:
             if hasattr(node, "start"):
                 node.start()
-        while context.ok() and not all(n.done for n in nodes):
-            executor.spin_once(timeout_sec=0.1)
-            failed = [n for n in nodes if n.error]
-            if failed:
-                raise StepTimeout("; ".join(n.error for n in failed))
+        finished = Future()
+
+        def check() -> None:
+            if not finished.done() and (any(n.error for n in nodes) or all(n.done for n in nodes)):
+                finished.set_result(True)
+
+        for node in nodes:
+            node.listener = check
+        check()
+        while context.ok() and not finished.done():  # the executor spins in C++ until then
+            executor.spin_until_future_complete(finished, timeout_sec=0.5)
+        failed = [n for n in nodes if n.error]
+        if failed:
+            raise StepTimeout("; ".join(n.error for n in failed))
         for node in nodes:
             node.flush()
         if not all(n.done for n in nodes):

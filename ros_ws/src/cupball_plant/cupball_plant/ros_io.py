@@ -135,8 +135,30 @@ class LoopNode(Node):
     def __init__(self, name: str, **kwargs) -> None:
         super().__init__(name, **kwargs)
         self.spec = declare_run_parameters(self)
-        self.done = False
-        self.error: str | None = None
+        self.listener = None  # called whenever done or error changes (set by the host)
+        self._done, self._error = False, None
+
+    @property
+    def done(self) -> bool:
+        """True once this node has done its part of every step."""
+        return self._done
+
+    @done.setter
+    def done(self, value: bool) -> None:
+        self._done = value
+        if value and self.listener:
+            self.listener()
+
+    @property
+    def error(self) -> str | None:
+        """Why this node cannot go on (the run then fails), or None."""
+        return self._error
+
+    @error.setter
+    def error(self, value: str | None) -> None:
+        self._error = value
+        if value and self.listener:
+            self.listener()
 
     @property
     def n_steps(self) -> int:
