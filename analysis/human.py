@@ -80,3 +80,45 @@ def load_trial(path: str | Path) -> HumanTrial:
 def bundled_trials(block: int) -> list[Path]:
     """The bundled sample trials of participant S1 in block 3 or 4."""
     return sorted((DATA_DIR / f"S1_B{block}").glob("*.csv"))
+
+
+#: Channels of the model's coordinates (paper eq. 5, first four) and their source columns.
+MODEL_COLUMNS = {"x": "Cart_Pos_X", "xdot": "Cart_Vel_X", "phi": "Pendulum_Angle",
+                 "phidot": "Pendulum_AngularVel"}
+
+
+def model_coordinates(trial: HumanTrial) -> dict[str, np.ndarray]:
+    """x relative to the target, xdot, phi, phidot in the model's conventions.
+
+    - Target: the rig's start and target lie symmetric about its origin, StartToTargetDistance
+      (D) apart, so the target is at +D/2 (the 8 bundled trials start at -0.117..-0.121 m and
+      end at 0.118..0.130 m, mean 0.1237 m); x_model = Cart_Pos_X - D/2 runs from about -D to 0.
+    - Sign of phi: the rig's Pendulum_Angle obeys l phiddot + g phi = -xddot (a regression of
+      the complete trial 3 file gives coefficient -0.996, R^2 0.995): the same sign as the
+      model's phi in eq. (2) with G = 1. No sign change is applied (tested).
+    - The rig holds the angle at exactly 0 until shortly after the movement starts; those
+      zeros are kept as recorded.
+    """
+    half = trial.number("StartToTargetDistance") / 2
+    out = {k: trial.columns[c].astype(float) for k, c in MODEL_COLUMNS.items()}
+    out["x"] = out["x"] - half
+    return out
+
+
+def trial_block(trial: HumanTrial) -> int | None:
+    """Block 3 or 4 from the metadata's targetTime (1.4 s / 1.2 s) or the folder name."""
+    target = trial.metadata.get("targetTime")
+    if target in ("1.4", "1.2"):
+        return 3 if target == "1.4" else 4
+    for part in trial.path.parts[::-1]:
+        if part.endswith(("_B3", "_B4")) or part in ("Block 3", "Block 4"):
+            return int(part[-1])
+    return None
+
+
+def participant(trial: HumanTrial) -> str:
+    """Participant label: the bundled folder's prefix (S1_B3 -> S1), else the file's initials."""
+    folder = trial.path.parent.name
+    if "_B" in folder:
+        return folder.split("_B")[0]
+    return trial.path.name.split("_")[0]

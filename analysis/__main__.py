@@ -1,0 +1,132 @@
+"""Command line of the analysis package.
+
+    python -m analysis human FILES... [--json OUT]
+    python -m analysis compare --runs RECORDINGS... --human FILES... --out DIR [--force]
+
+``human`` prints, per trial, the file, participant, block, onset time in the file, movement
+duration, peak times, peak ratio and aligned length (and writes them as JSON). ``compare``
+writes CSV tables, ``summary.json`` and Figs 3-6 into a new folder DIR (an existing
+non-empty DIR is refused unless --force). A bad input file is reported by name, the other
+inputs are still analysed, and the exit status is 1; 0 when every input was used.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+
+from cupball_bringup.recording import RecordingError
+
+from . import figures
+from .pipeline import analyse_human, analyse_recording, compare
+
+
+def _prepare_out(path: Path, force: bool) -> None:
+    if path.exists() and any(path.iterdir()) and not force:
+        raise FileExistsError(f"{path} exists and is not empty; pass --force to write into it")
+    path.mkdir(parents=True, exist_ok=True)
+
+
+def _print_human(rows: list[dict]) -> None:
+    print(f"{'file':<42} {'part.':<5} {'blk':>3} {'onset s':>8} {'dur s':>6} {'peaks (s)':<18} {'ratio':>6} {'len':>4}")
+    for r in rows:
+        peaks = ", ".join(f"{t:.2f}" for t in r["peak_times_s"])
+        ratio = f"{r['peak_ratio']:.3f}" if r["peak_ratio"] is not None else "-"
+        print(f"{Path(r['file']).name:<42} {r['participant']:<5} {r['block'] or '?':>3} {r['onset_s']:>8.3f} "
+              f"{r['movement_duration_s']:>6.3f} {peaks:<18} {ratio:>6} {r['aligned_length']:>4}")
+
+
+def cmd_human(args) -> int:
+    hs = analyse_human(args.files)
+    _print_human(hs.rows)
+    for e in hs.errors:
+        print(f"error: {e}", file=sys.stderr)
+    if args.json:
+        out = Path(args.json)
+        if out.exists() and not args.force:
+            print(f"error: {out} exists; pass --force to overwrite it", file=sys.stderr)
+            return 2
+        out.write_text(json.dumps({"trials": hs.rows, "errors": hs.errors}, indent=2))
+    return 1 if hs.errors else 0
+
+
+def write_tables(summary: dict, out: Path) -> None:
+    """scenarios.csv (one row per scenario) and per_trial_rmse.csv (one row per human trial)."""
+    keys = ["internal_model", "block", "horizon_s", "n_runs", "two_peak_fraction", "peak_ratio_median",
+            "peak_velocity_mps", "peak_velocity_time_s", "final_x_error_m", "final_phi_abs_rad",
+            "residual_phi_amplitude_rad"]
+    with open(out / "scenarios.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(keys)
+        for s in summary["scenarios"]:
+            w.writerow([s.get(k) for k in keys])
+    rows = [{"block": s["block"], **r} for s in summary["scenarios"] for r in s.get("per_trial", [])]
+    if rows:
+        with open(out / "per_trial_rmse.csv", "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+
+
+def run_compare(run_paths, human_paths, out: Path) -> tuple[dict, list[str]]:
+    """Analyse recordings and human trials, write tables, summary.json and figures into out."""
+    errors, sims = [], []
+    for p in run_paths:
+        try:
+            sims.append(analyse_recording(p))
+        except (RecordingError, ValueError) as exc:
+            errors.append(str(exc))
+    hs = analyse_human(human_paths)
+    errors += hs.errors
+    human: dict = {}
+    for a, row in zip(hs.trials, hs.rows):
+        h = human.setdefault(row["block"], type(hs)())
+        h.trials.append(a)
+        h.rows.append(row)
+    summary = compare(sims, human)
+    summary["errors"] = errors
+    summary["human_trials"] = hs.rows
+    write_tables(summary, out)
+    summary["figures"] = [p.name for p in (
+        figures.fig3_trials(human, sims, out / "fig3_trials.png"),
+        figures.fig4_errors(summary, out / "fig4_errors.png"),
+        figures.fig5_velocity(sims, out / "fig5_velocity.png"),
+        figures.fig6_ratios(summary, out / "fig6_peak_ratios.png"))]
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    return summary, errors
+
+
+def cmd_compare(args) -> int:
+    out = Path(args.out)
+    try:
+        _prepare_out(out, args.force)
+    except FileExistsError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    summary, errors = run_compare(args.runs, args.human, out)
+    for e in errors:
+        print(f"error: {e}", file=sys.stderr)
+    print(f"{len(summary['scenarios'])} scenarios, {len(summary['human_trials'])} human trials -> {out}")
+    return 1 if errors else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m analysis", description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    h = sub.add_parser("human", help="per-trial facts of human trial files")
+    h.add_argument("files", nargs="+")
+    h.add_argument("--json", help="write the per-trial facts to this JSON file")
+    h.add_argument("--force", action="store_true")
+    c = sub.add_parser("compare", help="recordings against human trials: tables, summary, figures")
+    c.add_argument("--runs", nargs="+", required=True, help="recordings (bag directories or .mcap)")
+    c.add_argument("--human", nargs="+", required=True, help="human trial CSV files")
+    c.add_argument("--out", required=True, help="new output folder")
+    c.add_argument("--force", action="store_true", help="write into an existing non-empty folder")
+    args = ap.parse_args(argv)
+    return cmd_human(args) if args.command == "human" else cmd_compare(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
