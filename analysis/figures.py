@@ -70,9 +70,11 @@ def fig4_errors(summary: dict, path: Path) -> Path:
     return path
 
 
-def fig5_velocity(sims: list, path: Path, block: int = 3) -> Path:
-    """Cart velocity (mean +- SD of the runs) per internal model, true plant fixed."""
+def fig5_velocity(sims: list, path: Path) -> Path:
+    """Cart velocity (mean +- SD of the runs) per internal model, true plant fixed; block 3
+    (the paper's Fig 5), or the lowest block recorded."""
     fig, ax = plt.subplots(figsize=(7, 4))
+    block = 3 if any(s.block == 3 for s in sims) else min((s.block for s in sims), default=3)
     chosen = [s for s in sims if s.block == block]
     if chosen:
         n, sets = truncate([s.runs for s in chosen])
@@ -83,7 +85,8 @@ def fig5_velocity(sims: list, path: Path, block: int = 3) -> Path:
     ax.set_xlabel("time from onset (s)")
     ax.set_ylabel("cart velocity (m/s)")
     ax.set_title(f"Cart velocity per internal model (block {block})")
-    ax.legend()
+    if chosen:
+        ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -110,3 +110,15 @@ def test_npz_and_mat_layouts_agree(tmp_path):
     savemat(tmp_path / "p.mat", mat)
     a, b = load_problem(tmp_path / "p.npz").solve(), load_problem(tmp_path / "p.mat").solve()
     np.testing.assert_allclose(a.L, b.L, rtol=1e-12)  # same numbers, only the memory layout differs
+
+
+def test_divergence_guard_lets_convergence_from_below_finish():
+    """With large hold weights the cup-ball cost rises every iteration by shrinking steps;
+    kalman_lqg.m's bare rule (rose in > 3 of the last 10) would stop it at iteration 21."""
+    from cupball_plant.params import load_config
+    from cupball_plant.scenario import Scenario
+    from ofc_controller.problem import scenario_problem
+
+    cfg = load_config().replace(**{"cost.hold_weights": [1e7, 4e5, 2.5e6, 1e5]})
+    s = scenario_problem(Scenario(cfg, "full", 3)).solve(rel_tol=1e-12, max_iter=500)
+    assert s.converged and s.iterations > 21 and np.all(np.diff(s.cost[3:]) > 0)

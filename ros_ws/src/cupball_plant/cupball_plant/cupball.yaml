@@ -25,15 +25,15 @@
     sensing:
       delay_steps: 5            # 50 ms
       observed: [x, xdot, phi, phidot]
-      sensory_std: [0.002, 0.02, 0.01, 0.1]      # m, m/s, rad, rad/s
+      sensory_std: [0.01, 0.1, 0.02, 0.2]        # m, m/s, rad, rad/s
     noise:
-      motor_scale: 0.2          # signal-dependent noise: sd of eps in B(1 + eps c)u
-      process_std: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5]        # per state, continuous units/s; C0 = dt diag
-      estimation_std: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.05]    # internal estimation noise eta, per step
+      motor_scale: 0.5          # signal-dependent noise: sd of eps in B(1 + eps c)u
+      process_std: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]        # per state, continuous units/s; C0 = dt diag
+      estimation_std: [0.001, 0.001, 0.002, 0.002, 0.0, 0.0, 0.01]  # internal estimation noise eta, per step
     cost:
       effort_weight: 1.0        # R
       hold_steps: 50            # Q is non-zero on the last hold_steps time points
-      hold_weights: [10000.0, 1000.0, 1000.0, 100.0]          # x, xdot, phi, phidot
+      hold_weights: [10000.0, 400.0, 2500.0, 100.0]           # x, xdot, phi, phidot: s d^2, s = 1e4 (calibrate.py)
     solver:
       rel_tol: 1.0e-10
       max_iter: 500

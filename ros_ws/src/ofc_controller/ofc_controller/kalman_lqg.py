@@ -236,10 +236,14 @@ def kalman_lqg(A, B, C, C0, H, D, D0, E0, Q, R, X1, S1, *, rel_tol: float = 1e-1
         if it > 0 and abs(costs[-2] - cost) <= rel_tol * abs(cost):
             status = "converged"
             break
-        # Divergence guard (as kalman_lqg.m): the cost rose in more than 3 of the last 10 steps.
-        if it >= 20 and np.sum(np.diff(costs[-11:]) > 0) > 3:
-            status = "diverged"
-            break
+        # Divergence guard: kalman_lqg.m's rule (the cost rose in more than 3 of the last 10
+        # iterations), but only while the changes stop shrinking; a cost that converges from
+        # below (rising by ever smaller steps, seen for large hold weights) is not divergence.
+        if it >= 20:
+            steps = np.diff(costs[-11:])
+            if np.sum(steps > 0) > 3 and abs(steps[-1]) >= abs(steps[-2]):
+                status = "diverged"
+                break
 
     Xa = np.zeros((N, n))
     Xa[0] = X1

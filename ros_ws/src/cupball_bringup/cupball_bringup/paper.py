@@ -1,0 +1,177 @@
+"""The main job: reproduce the paper end to end through the graph, against human data.
+
+    python -m cupball_bringup.paper [--runs 10] [--blocks 3 4] [--models full no_impedance rigid]
+                                    [--seed 0] [--out results/<timestamp>] [--human DIR]
+                                    [--config FILE] [--single-process]
+
+For every block and internal model: one recording of ``runs`` stochastic runs through the
+multi-process graph; then the analysis against the human trials of that block (default: the
+bundled S1 trials); output in a new folder: recordings/, summary.json, CSV tables, Figs 3-6
+and report.md with the paper's claims beside the measured values.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+from cupball_plant.model import INTERNAL_MODELS
+from cupball_plant.params import load_config
+from cupball_bringup.recording import VERSION
+
+from .launch import GraphError, run_graph
+
+#: Thresholds of the claims (stated in the report): the ball counts as stabilised when its
+#: residual oscillation amplitude over the last 0.2 s is below this (rad; 5 mm of ball travel
+#: at l = 0.5 m), the target as reached when the mean final error is below this (m).
+STABLE_PHI_RAD = 0.01
+TARGET_TOL_M = 0.01
+
+
+def human_files(folder: Path, blocks) -> dict[int, list[Path]]:
+    """Trial CSVs of each block, by the block recorded in each file's metadata."""
+    from analysis.human import HumanDataError, load_trial, trial_block
+
+    out: dict[int, list[Path]] = {b: [] for b in blocks}
+    for f in sorted(Path(folder).rglob("*.csv")):
+        try:
+            b = trial_block(load_trial(f))
+        except HumanDataError:
+            b = None  # reported by the analysis step, which reads every file again
+        if b in out:
+            out[b].append(f)
+    return out
+
+
+def claims(summary: dict) -> list[dict]:
+    """Each claim of the paper, the measured value and whether it holds."""
+    sc = {(s["internal_model"], s["block"]): s for s in summary["scenarios"]}
+    exp = summary["experiment"]
+    rows = []
+    for b in sorted({s["block"] for s in summary["scenarios"]}):
+        full, rigid, noimp = sc.get(("full", b)), sc.get(("rigid", b)), sc.get(("no_impedance", b))
+        e = exp.get(b) or exp.get(str(b))
+        if full and e and e["peak_ratios"]:
+            lo, hi = min(e["peak_ratios"]), max(e["peak_ratios"])
+            med = full["peak_ratio_median"]
+            ok = full["two_peak_fraction"] >= 0.5 and med is not None and lo <= med <= hi
+            rows.append({"block": b, "claim": "full model: two velocity peaks, ratio inside the human range",
+                         "measured": f"{full['two_peak_fraction']:.0%} of runs with two peaks; median ratio "
+                                     f"{med if med is None else round(med, 3)}; human range {lo:.3f}-{hi:.3f} "
+                                     f"(median {e['peak_ratio_median']:.3f})",
+                         "holds": bool(ok)})
+        if rigid and full:
+            ok = rigid["residual_phi_amplitude_rad"] >= STABLE_PHI_RAD
+            rows.append({"block": b, "claim": "rigid model fails to stabilise the ball by the end",
+                         "measured": f"residual abs(phi) amplitude rigid {rigid['residual_phi_amplitude_rad']:.4f} rad "
+                                     f"(stable < {STABLE_PHI_RAD}); for comparison full "
+                                     f"{full['residual_phi_amplitude_rad']:.4f} rad",
+                         "holds": bool(ok)})
+        if noimp:
+            ok = abs(noimp["final_x_error_m"]) >= TARGET_TOL_M and noimp["two_peak_fraction"] < 0.5
+            rows.append({"block": b, "claim": "no-impedance model misses the target and loses the second peak",
+                         "measured": f"final x error {noimp['final_x_error_m'] * 1000:.1f} mm (reached < "
+                                     f"{TARGET_TOL_M * 1000:.0f} mm); {noimp['two_peak_fraction']:.0%} of runs "
+                                     f"with two peaks",
+                         "holds": bool(ok)})
+    return rows
+
+
+def write_report(out: Path, summary: dict, claim_rows: list[dict], seconds: float) -> Path:
+    lines = ["# cupball: OFC with three internal models against human data", "",
+             f"Software {VERSION}; {summary['n_runs']} runs per scenario; seed {summary['seed']}; "
+             f"{seconds:.0f} s for the whole job. Human data: {len(summary['human_trials'])} trials "
+             f"({summary['human_source']}).", "",
+             "## The paper's claims, measured", "", "| block | claim | measured | holds |", "|---|---|---|---|"]
+    lines += [f"| {c['block']} | {c['claim']} | {c['measured']} | {'yes' if c['holds'] else '**no**'} |"
+              for c in claim_rows]
+    lines += ["", "## Scenarios", "",
+              "| model | block | horizon s | two-peak share | ratio median [IQR] | peak v m/s (t s) | final x mm | final abs(phi) rad | residual phi rad |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for s in summary["scenarios"]:
+        iqr = s["peak_ratio_iqr"]
+        ratio = f"{s['peak_ratio_median']:.3f} [{iqr[0]:.3f}, {iqr[1]:.3f}]" if iqr else "-"
+        lines.append(f"| {s['internal_model']} | {s['block']} | {s['horizon_s']:.2f} | {s['two_peak_fraction']:.0%} | "
+                     f"{ratio} | {s['peak_velocity_mps']:.3f} ({s['peak_velocity_time_s']:.2f}) | "
+                     f"{s['final_x_error_m'] * 1000:.1f} | {s['final_phi_abs_rad']:.4f} | "
+                     f"{s['residual_phi_amplitude_rad']:.4f} |")
+    lines += ["", "## Full model against the human trials (RMSE, nRMSE: mean ± SD over trials)", "",
+              "| block | variable | RMSE | nRMSE % |", "|---|---|---|---|"]
+    for s in summary["scenarios"]:
+        for v, r in s.get("rmse", {}).items():
+            n = s["nrmse"][v]
+            lines.append(f"| {s['block']} | {v} | {r['mean']:.4f} ± {r['sd']:.4f} | {n['mean']:.1f} ± {n['sd']:.1f} |")
+    lines += ["", "## Figures", ""]
+    captions = {"fig3_trials.png": "Fig 3 analogue: trials, experimental and simulated means ± SD",
+                "fig4_errors.png": "Fig 4 analogue: RMSE and nRMSE per variable",
+                "fig5_velocity.png": "Fig 5 analogue: cart velocity per internal model",
+                "fig6_peak_ratios.png": "Fig 6 analogue: peak1/peak2 ratios"}
+    for f in summary["figures"]:
+        lines += [f"![{captions.get(f, f)}]({f})", ""]
+    if summary["errors"]:
+        lines += ["## Inputs that could not be used", ""] + [f"- {e}" for e in summary["errors"]] + [""]
+    lines += ["Thresholds: the ball counts as stabilised when the residual oscillation amplitude "
+              f"(max abs(phi) over the last 0.2 s) is below {STABLE_PHI_RAD} rad; the target as reached when "
+              f"the mean final position error is below {TARGET_TOL_M * 1000:.0f} mm. Peak rule: analysis/peaks.py. "
+              "Parameters: docs/parameters.md.", ""]
+    path = out / "report.md"
+    path.write_text("\n".join(lines))
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    from analysis.__main__ import run_compare
+    from analysis.human import DATA_DIR
+
+    ap = argparse.ArgumentParser(prog="python -m cupball_bringup.paper", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--runs", type=int, default=10)
+    ap.add_argument("--blocks", type=int, nargs="+", choices=(3, 4), default=[3, 4])
+    ap.add_argument("--models", nargs="+", choices=INTERNAL_MODELS, default=list(INTERNAL_MODELS))
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", help="new output folder (default results/<timestamp>)")
+    ap.add_argument("--human", default=str(DATA_DIR), help="folder of trial CSVs (default: bundled S1)")
+    ap.add_argument("--config", help="ROS parameter YAML (default: the shipped cupball.yaml)")
+    ap.add_argument("--single-process", action="store_true", help="all nodes in one process")
+    args = ap.parse_args(argv)
+    out = Path(args.out or Path("results") / datetime.now().strftime("%Y%m%d-%H%M%S"))
+    if out.exists() and any(out.iterdir()):
+        print(f"error: {out} exists and is not empty; choose a new output folder", file=sys.stderr)
+        return 2
+    try:
+        cfg = load_config(args.config)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    t0 = time.monotonic()
+    scenarios = [(m, b) for b in args.blocks for m in args.models]
+    bags = []
+    for i, (model, block) in enumerate(scenarios, 1):
+        print(f"[{i}/{len(scenarios)}] {model}, block {block}: {args.runs} runs through the graph ...",
+              end="", flush=True)
+        try:
+            r = run_graph(out / "recordings" / f"{model}_b{block}", model, block, args.runs, args.seed, cfg,
+                          single_process=args.single_process)
+        except GraphError as exc:
+            print(f"\nerror: {exc}", file=sys.stderr)
+            return 1
+        bags.append(r.bag_dir)
+        print(f" {r.seconds:.1f} s")
+    files = human_files(Path(args.human), args.blocks)
+    print(f"analysing against {sum(map(len, files.values()))} human trials ...", flush=True)
+    summary, errors = run_compare(bags, [f for b in args.blocks for f in files[b]], out)
+    summary.update(n_runs=args.runs, seed=args.seed, software_version=VERSION,
+                   human_source=str(args.human), parameters=cfg.to_flat())
+    summary["claims"] = claims(summary)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    report = write_report(out, summary, summary["claims"], time.monotonic() - t0)
+    for e in errors:
+        print(f"error: {e}", file=sys.stderr)
+    print(f"report: {report}")
+    return 1 if errors else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,51 @@
+"""The main job, reduced (2 runs, block 4, two models), end to end through the graph."""
+import json
+
+import numpy as np
+import pytest
+
+from cupball_bringup.calibrate import calibrate, hold_weights, human_trials_by_block
+from cupball_bringup.paper import main as paper_main
+from cupball_bringup.recording import read_recording
+
+KEYS = ("internal_model", "block", "horizon_s", "n_runs", "two_peak_fraction", "peak_ratio_median",
+        "peak_ratio_iqr", "final_x_error_m", "final_phi_abs_rad", "peak_velocity_mps")
+
+
+def test_reduced_job_end_to_end(tmp_path, capsys):
+    out = tmp_path / "res"
+    code = paper_main(["--runs", "2", "--blocks", "4", "--models", "full", "rigid", "--out", str(out)])
+    assert code == 0
+    assert f"report: {out / 'report.md'}" in capsys.readouterr().out
+    s = json.loads((out / "summary.json").read_text())
+    assert [(e["internal_model"], e["block"]) for e in s["scenarios"]] == [("full", 4), ("rigid", 4)]
+    for e in s["scenarios"]:
+        assert all(k in e for k in KEYS)
+        assert e["n_runs"] == 2 and e["horizon_s"] == 1.36
+        assert all(np.isfinite(e[k]) for k in ("two_peak_fraction", "final_x_error_m", "final_phi_abs_rad",
+                                               "peak_velocity_mps"))
+        # Consistent with the recording it came from.
+        rec = read_recording(e["recording"])
+        assert rec.complete and rec.x.shape == (2, 137 + 50, 7)
+        assert e["final_x_error_m"] == pytest.approx(rec.x[:, -1, 0].mean(), abs=1e-15)
+        assert e["final_phi_abs_rad"] == pytest.approx(np.abs(rec.x[:, -1, 2]).mean(), abs=1e-15)
+    full = s["scenarios"][0]
+    assert {"rmse", "nrmse"} <= set(full) and full["rmse"]["x"]["n"] == 4
+    assert all(np.isfinite(full[m][v]["mean"]) for m in ("rmse", "nrmse") for v in ("x", "xdot", "phi", "phidot"))
+    assert s["parameters"]["cost.hold_weights"] == [10000.0, 400.0, 2500.0, 100.0]
+    assert s["software_version"] and len(s["claims"]) == 2 and all(isinstance(c["holds"], bool) for c in s["claims"])
+    report = (out / "report.md").read_text()
+    assert "## The paper's claims, measured" in report
+    assert all(f"]({f})" in report for f in s["figures"]) and len(s["figures"]) == 4
+    assert (out / "recordings" / "full_b4" / "metadata.yaml").exists()
+    # Never into an existing, non-empty folder.
+    assert paper_main(["--runs", "1", "--blocks", "4", "--models", "full", "--out", str(out)]) == 2
+
+
+def test_shipped_hold_weights_are_the_calibrated_ones(config):
+    """cupball.yaml holds the scale that calibrate.py picks on the bundled trials (one fixed
+    parameter set, reproducible from the script)."""
+    from analysis.human import DATA_DIR
+
+    s = calibrate(config, human_trials_by_block(DATA_DIR), report=lambda *_: None)
+    np.testing.assert_allclose(config.cost.hold_weights, hold_weights(s, config.model.length_m), rtol=1e-12)
