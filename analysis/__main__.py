@@ -20,7 +20,7 @@ from pathlib import Path
 from cupball_bringup.recording import RecordingError
 
 from . import figures
-from .pipeline import analyse_human, analyse_recording, compare
+from .pipeline import HumanSet, analyse_human, analyse_recording, compare
 
 
 def _prepare_out(path: Path, force: bool) -> None:
@@ -82,7 +82,7 @@ def run_compare(run_paths, human_paths, out: Path) -> tuple[dict, list[str]]:
     errors += hs.errors
     human: dict = {}
     for a, row in zip(hs.trials, hs.rows):
-        h = human.setdefault(row["block"], type(hs)())
+        h = human.setdefault(row["block"], HumanSet())
         h.trials.append(a)
         h.rows.append(row)
     summary = compare(sims, human)

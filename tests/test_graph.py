@@ -108,7 +108,7 @@ def _children_running(fragment):
             continue
 
 
-def test_killed_node_fails_fast_and_keeps_partial_recording(tmp_path):
+def test_killed_node_fails_fast_and_keeps_partial_recording(tmp_path, config):
     killed = {}
 
     def progress(k, n):
@@ -122,14 +122,8 @@ def test_killed_node_fails_fast_and_keeps_partial_recording(tmp_path):
     assert time.monotonic() - killed["t"] < 2.0
     rec = read_recording(err.value.bag_dir)
     assert not rec.complete and 40 <= rec.x.shape[1] < 201
-    ref = simulate(Scenario(rec_config(), "full", 3), runs=2, seed=0)
+    ref = simulate(Scenario(config, "full", 3), runs=2, seed=0)
     np.testing.assert_array_equal(rec.x, ref.x[:, :rec.x.shape[1]])  # what is there is right
-
-
-def rec_config():
-    from cupball_plant.params import load_config
-
-    return load_config()
 
 
 def test_parallel_runs_do_not_disturb_each_other(tmp_path, config):

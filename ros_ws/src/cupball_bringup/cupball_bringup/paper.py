@@ -22,7 +22,10 @@ from cupball_plant.model import INTERNAL_MODELS
 from cupball_plant.params import load_config
 from cupball_bringup.recording import VERSION
 
+from cupball_plant.scenario import Scenario
+
 from .launch import GraphError, run_graph
+from .table import format_rows, scenario_row
 
 #: Thresholds of the claims (stated in the report): the ball counts as stabilised when its
 #: residual oscillation amplitude over the last 0.2 s is below this (rad; 5 mm of ball travel
@@ -147,6 +150,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     t0 = time.monotonic()
     scenarios = [(m, b) for b in args.blocks for m in args.models]
+    print("solver and expected trajectories (batch simulator; tests show the graph gives the same numbers):")
+    print(format_rows([scenario_row(Scenario(cfg, m, b), args.runs, args.seed) for m, b in scenarios]))
     bags = []
     for i, (model, block) in enumerate(scenarios, 1):
         print(f"[{i}/{len(scenarios)}] {model}, block {block}: {args.runs} runs through the graph ...",

@@ -14,11 +14,11 @@ import os
 import re
 import struct
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import yaml
-from dataclasses import dataclass
 from mcap.writer import CompressionType, Writer
 
 VERSION = "0.1.0"

@@ -18,7 +18,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from .params import Config
+from .params import PARAMETER_DOCS, Config
 from .scenario import Scenario
 
 NAMESPACE = "/cupball"
@@ -71,8 +71,6 @@ def declare_run_parameters(node: Node) -> RunSpec:
 
 
 def describe(name: str) -> str:
-    from .params import PARAMETER_DOCS
-
     return PARAMETER_DOCS.get(name, name)
 
 
