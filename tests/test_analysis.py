@@ -155,3 +155,14 @@ def test_compare_cli_end_to_end(tmp_path, config, capsys):
     assert analysis_main(["compare", "--runs", str(bag), str(empty), "--human", str(bundled_trials(3)[0]),
                           "--out", str(tmp_path / "cmp2")]) == 1
     assert "notabag: no .mcap file" in capsys.readouterr().err
+
+
+def test_recording_without_loop_topics_is_named(tmp_path):
+    from analysis.pipeline import analyse_recording
+    from cupball_bringup.recording import RecordingError, RecordingWriter
+
+    w = RecordingWriter(tmp_path / "clock_only", {"/clock": "rosgraph_msgs/msg/Clock"}, {"dt_s": 0.01})
+    w.write("/clock", b"\x00\x01\x00\x00" + (0).to_bytes(4, "little") + (0).to_bytes(4, "little"))
+    w.close(complete=True)
+    with pytest.raises(RecordingError, match=r"clock_only_0.mcap: not a cupball recording, missing topics"):
+        analyse_recording(tmp_path / "clock_only")

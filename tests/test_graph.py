@@ -162,3 +162,14 @@ def test_truncated_recording_reads_what_is_there(recorded, tmp_path):
     cut.write_bytes(src[: len(src) // 2])
     rec = read_recording(cut)
     assert not rec.complete and 10 < rec.x.shape[1] < 187
+
+
+def test_step_timeout_names_the_silent_node(tmp_path, monkeypatch):
+    monkeypatch.setenv("PYTHONPATH", str(Path(__file__).parent) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    t0 = time.monotonic()
+    with pytest.raises(GraphError, match=r"step 5 .* no answer from controller") as err:
+        run_graph(tmp_path / "bag", "full", 4, 1, 0, controller="zero_controller:MuteController",
+                  step_timeout_s=1.0)
+    assert time.monotonic() - t0 < 15
+    rec = read_recording(err.value.bag_dir)
+    assert not rec.complete and rec.u.shape[1] == 5     # the 5 commands that were sent are kept
