@@ -19,6 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.align import VARIABLES, align_uniform, truncate
+from analysis.human import DATA_DIR
+from analysis.metrics import rmse_table
+from analysis.pipeline import analyse_human
 from cupball_plant.params import Config, load_config
 from cupball_plant.scenario import Scenario
 from ofc_controller.problem import solve_scenario
@@ -35,9 +39,6 @@ def hold_weights(scale: float, length_m: float) -> list[float]:
 
 def objective(cfg: Config, human_by_block: dict) -> float:
     """Mean nRMSE (%) of the full model's expected trajectory against the human trials."""
-    from analysis.align import VARIABLES, align_uniform, truncate
-    from analysis.metrics import rmse_table
-
     values = []
     for block, trials in human_by_block.items():
         sc = Scenario(cfg, "full", block)
@@ -68,8 +69,6 @@ def calibrate(cfg: Config, human_by_block: dict, grid=GRID_LOG10, report=print) 
 
 
 def human_trials_by_block(folder: Path) -> dict:
-    from analysis.pipeline import analyse_human
-
     hs = analyse_human(sorted(Path(folder).rglob("*.csv")))
     if hs.errors:
         raise ValueError("; ".join(hs.errors))
@@ -80,8 +79,6 @@ def human_trials_by_block(folder: Path) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from analysis.human import DATA_DIR
-
     ap = argparse.ArgumentParser(prog="python -m cupball_bringup.calibrate", description=__doc__.split("\n\n")[0])
     ap.add_argument("--human", default=str(DATA_DIR), help="folder of trial CSVs (default: bundled S1)")
     ap.add_argument("--config", help="configuration whose other parameters are kept")

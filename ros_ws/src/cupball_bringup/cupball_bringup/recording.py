@@ -21,6 +21,8 @@ import numpy as np
 import yaml
 from mcap.writer import CompressionType, Writer
 
+from cupball_plant.topics import COMMAND_TOPIC, ESTIMATE_TOPIC, OBSERVATION_TOPIC, STATE_TOPIC
+
 VERSION = "0.1.0"
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
               "int32", "uint32", "int64", "uint64", "string", "wstring"}
@@ -221,8 +223,7 @@ def read_messages(path: str | Path):
     return messages, metadata, complete
 
 
-TOPICS = {"x": "/cupball/plant/state", "y": "/cupball/sensor/observation",
-          "xhat": "/cupball/estimator/estimate", "u": "/cupball/controller/command"}
+TOPICS = {"x": STATE_TOPIC, "y": OBSERVATION_TOPIC, "xhat": ESTIMATE_TOPIC, "u": COMMAND_TOPIC}
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,8 @@
 
 Per scenario: solver iterations, expected cost, final mean position error and residual ball
 angle after the hold (mean over runs of x and |phi| at the last time point), and the
-velocity peak times of the true plant's expected trajectory (peak rule of analysis.peaks).
+velocity peak times (s from onset) of the true plant's expected trajectory, found exactly as
+the analysis finds them (Appendix A filter and onset, analysis.peaks rule).
 """
 from __future__ import annotations
 
@@ -13,7 +14,8 @@ import sys
 
 import numpy as np
 
-from analysis.peaks import velocity_peaks
+from analysis.align import VARIABLES, align_uniform
+from analysis.metrics import peaks_of
 from cupball_plant.model import INTERNAL_MODELS
 from cupball_plant.params import load_config
 from cupball_plant.scenario import Scenario
@@ -26,7 +28,8 @@ def scenario_row(sc: Scenario, runs: int, seed: int) -> dict:
     gains = solve_scenario(sc)
     r = simulate(sc, runs, seed, gains)
     mean = expected_rollout(sc, gains)
-    peaks = velocity_peaks(mean.x[0, :sc.n_move_steps + 1, 1], sc.dt_s)
+    names = sc.plant.states
+    peaks = peaks_of(align_uniform({v: mean.x[0, :, names.index(v)] for v in VARIABLES}, sc.dt_s))
     return {"internal_model": sc.internal_model, "block": sc.block, "iterations": gains.iterations,
             "expected_cost": gains.expected_cost, "final_x_error_m": float(r.x[:, -1, 0].mean()),
             "final_phi_abs_rad": float(np.abs(r.x[:, -1, 2]).mean()),

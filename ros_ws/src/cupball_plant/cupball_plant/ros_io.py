@@ -20,14 +20,9 @@ from sensor_msgs.msg import JointState
 
 from .params import PARAMETER_DOCS, Config
 from .scenario import Scenario
+from .topics import (CLOCK_TOPIC, COMMAND_TOPIC, ESTIMATE_TOPIC, LOOP_TOPICS,  # noqa: F401
+                     OBSERVATION_TOPIC, STATE_TOPIC)
 
-NAMESPACE = "/cupball"
-CLOCK_TOPIC = "/clock"
-STATE_TOPIC = f"{NAMESPACE}/plant/state"
-OBSERVATION_TOPIC = f"{NAMESPACE}/sensor/observation"
-ESTIMATE_TOPIC = f"{NAMESPACE}/estimator/estimate"
-COMMAND_TOPIC = f"{NAMESPACE}/controller/command"
-LOOP_TOPICS = (STATE_TOPIC, OBSERVATION_TOPIC, ESTIMATE_TOPIC, COMMAND_TOPIC)
 #: Which node publishes each loop topic (to name the culprit of a stalled step).
 PUBLISHER_OF = {CLOCK_TOPIC: "clock", STATE_TOPIC: "plant", OBSERVATION_TOPIC: "sensor",
                 ESTIMATE_TOPIC: "estimator", COMMAND_TOPIC: "controller"}
