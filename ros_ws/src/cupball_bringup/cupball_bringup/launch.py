@@ -150,6 +150,7 @@ def run_graph(out: str | Path, internal_model: str = "full", block: int = 3, run
     procs: dict[str, subprocess.Popen] = {}
     logs = {name: work / f"{name}.log" for name in groups}
     log_files = {name: open(path, "w") for name, path in logs.items()}
+    reader = None
     try:
         for name, cls in groups.items():
             procs[name] = subprocess.Popen(
@@ -162,9 +163,10 @@ def run_graph(out: str | Path, internal_model: str = "full", block: int = 3, run
         reader = threading.Thread(target=_read_progress, args=(driver, progress, timing), daemon=True)
         reader.start()
         failure = _supervise(procs, logs)
-        reader.join(timeout=1.0)
     finally:
         _stop(procs)
+        if reader is not None:
+            reader.join(timeout=1.0)  # the driver has exited: its stdout is at EOF
         for fh in log_files.values():
             fh.close()
         for p in procs.values():

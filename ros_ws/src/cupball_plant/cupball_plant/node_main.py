@@ -51,9 +51,10 @@ def host(node_classes, args=None, link_timeout_s: float = 20.0) -> int:
         failed = [n for n in nodes if n.error]
         if failed:
             raise StepTimeout("; ".join(n.error for n in failed))
-        for node in nodes:
-            node.flush()
-        if not all(n.done for n in nodes):
+        if all(n.done for n in nodes):
+            for node in nodes:  # deliver everything before exiting; pointless when stopped
+                node.flush()
+        else:
             code = 130
     except StepTimeout as exc:
         print(f"error: {exc}", file=sys.stderr, flush=True)
