@@ -49,3 +49,13 @@ def test_shipped_hold_weights_are_the_calibrated_ones(config):
 
     s = calibrate(config, human_trials_by_block(DATA_DIR), report=lambda *_: None)
     np.testing.assert_allclose(config.cost.hold_weights, hold_weights(s, config.model.length_m), rtol=1e-12)
+
+
+def test_sensitivity_table(config):
+    """The documented sensitivity: the full model's peak ratio grows with the hold-weight scale."""
+    from cupball_bringup.calibrate import sensitivity
+
+    rows = sensitivity(config, report=lambda *_: None)
+    assert len(rows) == 12 and all(np.isfinite(r["final_x_error_m"]) for r in rows)
+    full = [r["peak_ratio"] for r in rows if r["internal_model"] == "full"]
+    assert all(a < b for a, b in zip(full, full[1:])) and full[0] < 1 < full[-1]

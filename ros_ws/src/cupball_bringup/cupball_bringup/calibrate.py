@@ -21,7 +21,7 @@ import numpy as np
 
 from analysis.align import VARIABLES, align_uniform, truncate
 from analysis.human import DATA_DIR
-from analysis.metrics import rmse_table
+from analysis.metrics import peaks_of, rmse_table
 from analysis.pipeline import analyse_human
 from cupball_plant.params import Config, load_config
 from cupball_plant.scenario import Scenario
@@ -68,6 +68,24 @@ def calibrate(cfg: Config, human_by_block: dict, grid=GRID_LOG10, report=print) 
     return float(10.0 ** best[1])
 
 
+def sensitivity(cfg: Config, scales_log10=(4, 5, 6, 7), block: int = 3, report=print) -> list[dict]:
+    """Peak ratio, final error and final |phi| of each internal model's expected trajectory
+    for several hold-weight scales (the data constrain s only weakly; see docs/parameters.md)."""
+    rows = []
+    for lg in scales_log10:
+        c = cfg.replace(**{"cost.hold_weights": hold_weights(10.0**lg, cfg.model.length_m)})
+        for model in ("full", "no_impedance", "rigid"):
+            sc = Scenario(c, model, block)
+            r = expected_rollout(sc, solve_scenario(sc))
+            names = sc.plant.states
+            pk = peaks_of(align_uniform({v: r.x[0, :, names.index(v)] for v in VARIABLES}, sc.dt_s))
+            rows.append({"s": 10.0**lg, "internal_model": model, "peak_ratio": pk.ratio,
+                         "final_x_error_m": float(r.x[0, -1, 0]), "final_phi_abs_rad": float(abs(r.x[0, -1, 2]))})
+            report(f"  s = 1e{lg:g}  {model:<13} ratio {pk.ratio:6.3f}  x(T) {r.x[0, -1, 0] * 1000:+5.1f} mm  "
+                   f"|phi(T)| {abs(r.x[0, -1, 2]):.4f} rad")
+    return rows
+
+
 def human_trials_by_block(folder: Path) -> dict:
     hs = analyse_human(sorted(Path(folder).rglob("*.csv")))
     if hs.errors:
@@ -82,6 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m cupball_bringup.calibrate", description=__doc__.split("\n\n")[0])
     ap.add_argument("--human", default=str(DATA_DIR), help="folder of trial CSVs (default: bundled S1)")
     ap.add_argument("--config", help="configuration whose other parameters are kept")
+    ap.add_argument("--sensitivity", action="store_true",
+                    help="also print each model's expected peak ratio, final error and |phi| for s = 1e4..1e7")
     args = ap.parse_args(argv)
     try:
         cfg = load_config(args.config)
@@ -93,6 +113,9 @@ def main(argv: list[str] | None = None) -> int:
           f"(blocks {sorted(human)}):")
     s = calibrate(cfg, human)
     print(f"best s = {s:.6g}; cost.hold_weights = {hold_weights(s, cfg.model.length_m)}")
+    if args.sensitivity:
+        print("sensitivity (block 3, expected trajectories of the true plant):")
+        sensitivity(cfg)
     return 0
 
 
