@@ -26,6 +26,7 @@ def host(node_classes, args=None, link_timeout_s: float = 20.0) -> int:
     signal.signal(signal.SIGTERM, lambda *_: context.try_shutdown())
     nodes = []
     code = 0
+    executor = None
     try:
         executor = make_executor(context)
         nodes = [cls(context=context) for cls in node_classes]
@@ -69,6 +70,13 @@ def host(node_classes, args=None, link_timeout_s: float = 20.0) -> int:
         for node in nodes:
             if hasattr(node, "close"):
                 node.close()
+        # Tear down in order: detach the nodes and stop the executor before destroying the
+        # nodes (destroying nodes under a live EventsExecutor hung a process at exit).
+        if executor is not None:
+            for node in nodes:
+                executor.remove_node(node)
+            executor.shutdown(timeout_sec=1.0)
+        for node in nodes:
             node.destroy_node()
         context.try_shutdown()
     return code
