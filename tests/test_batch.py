@@ -35,6 +35,28 @@ def test_gains_vanish_on_delayed_blocks(config):
         assert np.any(L[:, :, :sc.internal.n] != 0)
 
 
+def test_sensed_delay_chain_gives_the_full_state_chains_gains(config):
+    """The solved problem carries only the sensed channels through the delay (27 states for
+    the full model); the usual full-state augmentation (42 states) has the same expected cost
+    per iteration and the same gains on the present state, to rounding (1e-12 relative; the
+    two differ only in the order of floating-point sums). Filter gains agree on the states the
+    two share: the present state and the sensed channels of every delayed block."""
+    for model in ("full", "no_impedance"):
+        sc = Scenario(config, model, 3)
+        sensed, full = (scenario_problem(sc, chain).solve(rel_tol=1e-10) for chain in ("sensed", "state"))
+        n, d = sc.internal.n, sc.delay_steps
+        k = sc.H_internal.shape[0]
+        assert sensed.L.shape[2] == n + k * d and full.L.shape[2] == n * (d + 1)
+        assert sensed.iterations == full.iterations
+        np.testing.assert_allclose(sensed.cost, full.cost, rtol=1e-12)
+        np.testing.assert_allclose(sensed.L[:, :, :n], full.L[:, :, :n], rtol=0,
+                                   atol=1e-12 * np.abs(full.L).max())
+        sensed_rows = np.argmax(sc.H_internal, axis=1)     # state index of each channel
+        shared = np.concatenate([np.arange(n)] + [n * (j + 1) + sensed_rows for j in range(d)])
+        np.testing.assert_allclose(sensed.K, full.K[:, shared], rtol=0,
+                                   atol=1e-12 * np.abs(full.K).max())
+
+
 def test_no_impedance_observations_map_by_name(config):
     """The true plant's sensed channels x, xdot, phi, phidot are the no-impedance model's
     states 0..3; its force state F (index 4) is never observed."""

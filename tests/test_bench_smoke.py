@@ -10,7 +10,7 @@ BENCH = Path(__file__).parents[1] / "bench"
 def test_numerics_benchmark_prints_figures():
     out = subprocess.run([sys.executable, str(BENCH / "numerics.py"), "--runs", "50", "--repeats", "1"],
                          capture_output=True, text=True, check=True).stdout
-    assert len(re.findall(r"median\s+\d+\.\d+ s", out)) == 3, out
+    assert len(re.findall(r"median\s+\d+\.\d+ s", out)) == 4, out
 
 
 def test_graph_benchmark_prints_figures():

@@ -74,17 +74,39 @@ def test_euler_is_default_and_zoh_is_exact():
 
 
 def test_delay_augmentation_shifts_states():
+    """Full-state chain: z = [x[k], x[k-1], x[k-2], x[k-3]] shifts by one block per step."""
     m = discretise(continuous_model(P), 0.01)
     H = np.eye(4, 7)
-    A, B, Ha, S = augment_delay(m.A, m.B, H, 3)
+    aug = augment_delay(m.A, m.B, H, 3, chain="state")
     rng = np.random.default_rng(1)
     xs = [rng.standard_normal(7) for _ in range(4)]  # x[k], x[k-1], x[k-2], x[k-3]
     z = np.concatenate(xs)
-    z1 = A @ z + B[:, 0] * 0.3
+    z1 = aug.A @ z + aug.B[:, 0] * 0.3
     np.testing.assert_allclose(z1[:7], m.A @ xs[0] + m.B[:, 0] * 0.3)
     np.testing.assert_array_equal(z1[7:], z[:21])
-    np.testing.assert_array_equal(Ha @ z, H @ xs[3])
-    np.testing.assert_array_equal(S @ z, xs[0])
+    np.testing.assert_array_equal(aug.H @ z, H @ xs[3])
+    np.testing.assert_array_equal(aug.current @ z, xs[0])
+    np.testing.assert_array_equal(aug.lift @ xs[0], np.tile(xs[0], 4))
+
+
+def test_sensed_delay_chain_gives_the_same_observations():
+    """Sensed chain: z = [x[k], H x[k-1], ..., H x[k-d]]; driven by the same inputs from the
+    same past, it reports exactly the observations of the full-state chain, step by step."""
+    m = discretise(continuous_model(P), 0.01)
+    H = np.eye(4, 7)
+    full, sensed = (augment_delay(m.A, m.B, H, 5, chain=c) for c in ("state", "sensed"))
+    assert (full.n, sensed.n) == (42, 27)
+    x0 = np.array([-0.25, 0.0, 0.01, 0.0, -0.25, 0.0, 0.3])
+    zf, zs = full.lift @ x0, sensed.lift @ x0
+    for u in np.random.default_rng(2).standard_normal(12):
+        np.testing.assert_allclose(sensed.H @ zs, full.H @ zf, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(sensed.current @ zs, full.current @ zf, rtol=0, atol=1e-15)
+        zf, zs = full.A @ zf + full.B[:, 0] * u, sensed.A @ zs + sensed.B[:, 0] * u
+    # Without a delay both are the model itself.
+    for chain in ("state", "sensed"):
+        none = augment_delay(m.A, m.B, H, 0, chain=chain)
+        np.testing.assert_array_equal(none.A, m.A)
+        np.testing.assert_array_equal(none.H, H)
 
 
 @pytest.mark.parametrize("key, value, message", [

@@ -52,6 +52,92 @@ def test_no_multiplicative_noise_gives_lqr_and_kalman_gains():
         P = (A - Kk @ H) @ P @ A.T + C0 @ C0.T
 
 
+def _noisy_random_problem(seed=5):
+    """A random system with every kalman_lqg noise term on: signal-dependent c (scalar),
+    process C0, state-dependent observation D, sensory D0, internal estimation E0, spread S1."""
+    rng = np.random.default_rng(seed)
+    A, B, H, C0, D0, Q, S1 = _random_system(rng)
+    n, p, k = A.shape[0], B.shape[1], H.shape[0]
+    return dict(A=A, B=B, C=0.5, C0=C0, H=H, D=0.3 * rng.standard_normal((k, n)), D0=D0,
+                E0=0.05 * rng.standard_normal((n, n)), Q=Q, R=0.3 * np.eye(p),
+                X1=rng.standard_normal(n), S1=S1)
+
+
+def _literal_kalman_lqg(A, B, C, C0, H, D, D0, E0, Q, R, X1, S1, iterations):
+    """kalman_lqg.m's two passes transcribed line by line (pinv, no shared products), for one
+    scalar C (C_i = c e_i e_i') and one D matrix: the oracle for the optimised passes."""
+    n, p, N = A.shape[0], B.shape[1], Q.shape[0]
+    K, L, costs = np.zeros((N - 1, n, H.shape[0])), np.zeros((N - 1, p, n)), []
+    for _ in range(iterations):
+        SiE, SiX, SiXE = S1.copy(), np.outer(X1, X1), np.zeros((n, n))
+        for k in range(N - 1):
+            temp = SiE + SiX + SiXE + SiXE.T
+            K[k] = A @ SiE @ H.T @ np.linalg.pinv(H @ SiE @ H.T + D0 @ D0.T + D @ temp @ D.T)
+            newE = E0 @ E0.T + C0 @ C0.T + (A - K[k] @ H) @ SiE @ A.T
+            LSiL = L[k] @ SiX @ L[k].T
+            newE = newE + B @ np.diag(np.diag(LSiL) * C ** 2) @ B.T
+            AL = A - B @ L[k]
+            SiX = (E0 @ E0.T + K[k] @ H @ SiE @ A.T + AL @ SiX @ AL.T
+                   + AL @ SiXE @ H.T @ K[k].T + K[k] @ H @ SiXE.T @ AL.T)
+            SiE = newE
+            SiXE = AL @ SiXE @ (A - K[k] @ H).T - E0 @ E0.T
+        Sx, Se, cost = Q[-1], np.zeros((n, n)), 0.0
+        for k in range(N - 2, -1, -1):
+            cost += np.trace(Sx @ C0 @ C0.T) + np.trace(
+                Se @ (K[k] @ D0 @ D0.T @ K[k].T + E0 @ E0.T + C0 @ C0.T))
+            temp = R + B.T @ Sx @ B + np.diag(np.diag(B.T @ (Sx + Se) @ B) * C ** 2)
+            L[k] = np.linalg.pinv(temp) @ B.T @ Sx @ A
+            AK = A - K[k] @ H
+            newE = A.T @ Sx @ B @ L[k] + AK.T @ Se @ AK
+            Sx = Q[k] + A.T @ Sx @ (A - B @ L[k]) + D.T @ (K[k].T @ Se @ K[k]) @ D
+            Se = newE
+        costs.append(cost + X1 @ Sx @ X1 + np.trace((Se + Sx) @ S1))
+    return L, K, np.array(costs)
+
+
+def test_passes_match_a_literal_transcription_of_kalman_lqg_m():
+    """Every noise term on, 8 iterations: the optimised passes (shared products, Cholesky
+    solves) give kalman_lqg.m's costs, L and K to rounding (1e-10 relative)."""
+    problem = _noisy_random_problem()
+    sol = kalman_lqg(**problem, rel_tol=0.0, max_iter=8)
+    L, K, costs = _literal_kalman_lqg(**problem, iterations=8)
+    assert sol.status == "max_iter" and sol.iterations == 8
+    np.testing.assert_allclose(sol.cost, costs, rtol=1e-10)
+    np.testing.assert_allclose(sol.L, L, rtol=0, atol=1e-10 * np.abs(L).max())
+    np.testing.assert_allclose(sol.K, K, rtol=0, atol=1e-10 * np.abs(K).max())
+
+
+def test_expected_cost_matches_monte_carlo_with_every_noise_term():
+    """A random system with all of kalman_lqg's noise terms on (signal-dependent C, process C0,
+    state-dependent observation D, sensory D0, internal estimation E0, initial spread S1): the
+    mean realised cost of 20,000 runs with the solver's L and K lies within 3 standard errors of
+    the expected cost (fails ~0.3 % of seeds by chance; the seed is fixed)."""
+    problem = _noisy_random_problem()
+    sol = kalman_lqg(**problem, rel_tol=1e-12)
+    assert sol.converged
+    A, B, c, C0, H, D, D0, E0, Q, R, X1, S1 = problem.values()
+    n, p, k = A.shape[0], B.shape[1], H.shape[0]
+    rng = np.random.default_rng(6)
+
+    runs = 20_000
+    x = X1 + rng.standard_normal((runs, n)) @ np.linalg.cholesky(S1).T
+    xhat = np.tile(X1, (runs, 1))
+    cost = np.zeros(runs)
+    for t in range(Q.shape[0] - 1):
+        u = -xhat @ sol.L[t].T
+        cost += np.einsum("ri,ij,rj->r", x, Q[t], x) + np.einsum("ri,ij,rj->r", u, R, u)
+        y = (x @ H.T + rng.standard_normal((runs, 1)) * (x @ D.T)
+             + rng.standard_normal((runs, k)) @ D0.T)
+        u_noisy = u * (1 + c * rng.standard_normal((runs, p)))   # C_i = c e_i e_i'
+        x = x @ A.T + u_noisy @ B.T + rng.standard_normal((runs, C0.shape[1])) @ C0.T
+        xhat = (xhat @ A.T + u @ B.T + (y - xhat @ H.T) @ sol.K[t].T
+                + rng.standard_normal((runs, n)) @ E0.T)
+    cost += np.einsum("ri,ij,rj->r", x, Q[-1], x)
+    se = cost.std(ddof=1) / np.sqrt(runs)
+    assert abs(cost.mean() - sol.expected_cost) < 3 * se, (cost.mean(), sol.expected_cost, se)
+    assert 3 * se < 0.05 * sol.expected_cost   # power: a 5 % error in the formula would show
+
+
 def test_expected_trajectory_follows_mean_dynamics():
     sol = reaching_problem().solve()
     p = reaching_problem()

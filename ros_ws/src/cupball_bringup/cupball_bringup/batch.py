@@ -49,18 +49,20 @@ def simulate(sc: Scenario, runs: int, seed: int, gains: LQGSolution | None = Non
     kf = DelayKalmanFilter(problem, gains.K, sc, seed, runs)
     policy = FeedbackPolicy(gains.L, sc.internal.n)
     N = sc.n_steps
-    x = np.empty((runs, N + 1, plant.x.shape[1]))
-    y = np.empty((runs, N + 1, sc.H_plant.shape[0]))
-    xhat = np.empty((runs, N + 1, sc.internal.n))
-    u = np.empty((runs, N, problem.B.shape[1]))
+    # Filled time-major (each step writes one contiguous block), returned run-major as views.
+    x = np.empty((N + 1, runs, plant.x.shape[1]))
+    y = np.empty((N + 1, runs, sc.H_plant.shape[0]))
+    xhat = np.empty((N + 1, runs, sc.internal.n))
+    u = np.empty((N, runs, problem.B.shape[1]))
     for k in range(N):
-        x[:, k], xhat[:, k] = plant.x, kf.current
-        y[:, k] = sensor.observe(plant.x)
-        u[:, k] = policy.command(k, kf.current)
-        plant.step(u[:, k])
-        kf.update(u[:, k], y[:, k])
-    x[:, N], xhat[:, N] = plant.x, kf.current
-    y[:, N] = sensor.observe(plant.x)
+        x[k], xhat[k] = plant.x, kf.current
+        y[k] = sensor.observe(plant.x)
+        u[k] = policy.command(k, kf.current)
+        plant.step(u[k])
+        kf.update(u[k], y[k])
+    x[N], xhat[N] = plant.x, kf.current
+    y[N] = sensor.observe(plant.x)
+    x, y, xhat, u = (a.swapaxes(0, 1) for a in (x, y, xhat, u))
     return Rollout(sc, x, y, xhat, u)
 
 

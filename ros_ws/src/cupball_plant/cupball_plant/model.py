@@ -100,26 +100,61 @@ def discretise(model: LinearModel, dt_s: float, method: str = "euler") -> Linear
     raise ValueError(f"method = {method!r}: expected 'euler' or 'zoh'")
 
 
-def augment_delay(A: np.ndarray, B: np.ndarray, H: np.ndarray, delay_steps: int):
-    """State augmentation for a sensory delay of ``delay_steps`` (section 3.2).
+DELAY_CHAINS = ("sensed", "state")
 
-    The augmented state is z[k] = [x[k], x[k-1], ..., x[k-d]]; the observation reads the oldest
-    block, y[k] = H x[k-d]. Returns (A_aug, B_aug, H_aug, S) where S (n x n(d+1)) selects the
-    current block, so x[k] = S z[k].
+
+@dataclass(frozen=True)
+class DelayAugmentation:
+    """A system with sensory delay, as an augmented state z[k] (section 3.2).
+
+    z[k+1] = A z[k] + B u[k], y[k] = H z[k] (+ noise); ``current`` (n, n_aug) selects the present
+    state, x[k] = current z[k]; ``lift`` (n_aug, n) is the augmented state of a system that has
+    rested at x, z = lift x.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    H: np.ndarray
+    current: np.ndarray
+    lift: np.ndarray
+
+    @property
+    def n(self) -> int:
+        """Number of augmented states."""
+        return self.A.shape[0]
+
+
+def augment_delay(A: np.ndarray, B: np.ndarray, H: np.ndarray, delay_steps: int,
+                  chain: str = "sensed") -> DelayAugmentation:
+    """State augmentation for a sensory delay of d = ``delay_steps``: y[k] = H x[k-d].
+
+    ``chain`` is what the delay line carries:
+    - "sensed" (default): z[k] = [x[k], H x[k-1], ..., H x[k-d]], n + k d states;
+    - "state": z[k] = [x[k], x[k-1], ..., x[k-d]], n (d + 1) states, the usual full-state form.
+    Both give the same observations, and the solver the same gains on x[k] and the same expected
+    cost (tested): past values of unsensed states reach neither y nor the cost. For the cup-ball
+    problem (n = 7, k = 4, d = 5) the sensed chain has 27 states instead of 42.
     """
     if not (isinstance(delay_steps, int) and delay_steps >= 0):
         raise ValueError(f"delay_steps = {delay_steps!r}: expected a non-negative integer")
-    n, d = A.shape[0], delay_steps
-    N = n * (d + 1)
+    if chain not in DELAY_CHAINS:
+        raise ValueError(f"chain = {chain!r}: expected one of {DELAY_CHAINS}")
+    n, k, d = A.shape[0], H.shape[0], delay_steps
+    tap = np.eye(n) if chain == "state" else H         # what enters the delay line from x[k]
+    w = tap.shape[0]
+    N = n + w * d
     A_aug = np.zeros((N, N))
     A_aug[:n, :n] = A
-    for i in range(d):
-        A_aug[(i + 1) * n:(i + 2) * n, i * n:(i + 1) * n] = np.eye(n)
     B_aug = np.zeros((N, B.shape[1]))
     B_aug[:n] = B
-    H_aug = np.zeros((H.shape[0], N))
-    H_aug[:, d * n:] = H
-    return A_aug, B_aug, H_aug, np.eye(n, N)
+    H_aug = np.zeros((k, N))
+    if d:
+        A_aug[n:n + w, :n] = tap                          # slot 1 <- x[k]
+        A_aug[n + w:, n:N - w] = np.eye(w * (d - 1))      # slot i+1 <- slot i
+        H_aug[:, N - w:] = H if chain == "state" else np.eye(k)
+    else:
+        H_aug[:] = H
+    return DelayAugmentation(A_aug, B_aug, H_aug, np.eye(n, N), np.vstack([np.eye(n)] + [tap] * d))
 
 
 def initial_state(distance_m: float, states=STATE_NAMES) -> np.ndarray:

@@ -126,6 +126,77 @@ def _congruence_sum(Ms: np.ndarray, X: np.ndarray) -> np.ndarray:
     return acc
 
 
+# The two passes are kalman_lqg.m's recursions with the products they share formed once:
+# with G = A SiE H' and K = G M^-1, (A-KH) SiE A' = A SiE A' - K G', K H SiE A' = K G', and
+# (A-BL) SiXE (A-KH)' = Y A' - Z with Y = (A-BL) SiXE, Z = Y H' K'. Gain-dependent matrices
+# (A - B L[k], A - K[k] H, ...) are formed for all k at once before each loop. np.dot is used
+# because it costs less than @ per call for these small matrices (the loops are call-bound).
+_dot = np.dot
+
+
+def _forward_pass(A, AL, H, Ls, BCs, Ds, D0D0, E0E0, C0C0, X1, S1, K):
+    """Filter gains K[k] (written in place) for control gains Ls, with AL[k] = A - B L[k]."""
+    n = A.shape[0]
+    At, Ht = A.T, H.T
+    E_noise = E0E0 + C0C0
+    SiE, SiX, SiXE = S1.copy(), np.outer(X1, X1), np.zeros((n, n))
+    for k in range(K.shape[0]):
+        M = _dot(_dot(H, SiE), Ht) + D0D0
+        if len(Ds):
+            M = M + _congruence_sum(Ds, SiE + SiX + SiXE + SiXE.T)
+        ASiE = _dot(A, SiE)
+        G = _dot(ASiE, Ht)                                 # A SiE H'
+        Kk = _solve_right(M, G)                            # A SiE H' (H SiE H' + ...)^-1
+        K[k] = Kk
+        KG = _dot(Kk, G.T)                                 # K H SiE A'
+        Y = _dot(AL[k], SiXE)
+        Z = _dot(_dot(Y, Ht), Kk.T)                        # (A-BL) SiXE H' K'
+        newE = _dot(ASiE, At)                              # (A-KH) SiE A' + E0E0' + C0C0'
+        newE -= KG
+        newE += E_noise
+        if len(BCs):                                       # + sum_i B C_i L SiX L' C_i' B'
+            LSiL = _dot(_dot(Ls[k], SiX), Ls[k].T)
+            for BCi in BCs:
+                newE += _dot(_dot(BCi, LSiL), BCi.T)
+        SiXE = _dot(Y, At)                                 # (A-BL) SiXE (A-KH)' - E0E0'
+        SiXE -= Z
+        SiXE -= E0E0
+        SiX = _dot(_dot(AL[k], SiX), AL[k].T)              # (A-BL) SiX (A-BL)' + ...
+        SiX += Z
+        SiX += Z.T
+        SiX += KG
+        SiX += E0E0
+        SiE = newE
+
+
+def _backward_pass(A, B, AK, Ks, CsT, DsT, We, C0C0, Q, R, X1, S1, L):
+    """Control gains L[k] (written in place) for filter gains Ks, with AK[k] = A - K[k] H and
+    We[k] = K[k] D0D0' K[k]' + E0E0' + C0C0'; returns the expected cost of the pair."""
+    n = A.shape[0]
+    At, Bt = A.T, B.T
+    Sx, Se, cost = Q[-1].copy(), np.zeros((n, n)), 0.0
+    for k in range(L.shape[0] - 1, -1, -1):
+        # trace(Sx C0C0') + trace(Se (K D0D0' K' + E0E0' + C0C0')), as elementwise sums
+        cost += np.vdot(Sx, C0C0) + np.vdot(Se, We[k])
+        SxB = _dot(Sx, B)
+        M = R[k] + _dot(Bt, SxB)
+        if len(CsT):
+            M = M + _congruence_sum(CsT, _dot(Bt, SxB + _dot(Se, B)))
+        AtSxB = _dot(At, SxB)
+        Lk = _solve_right(M, AtSxB).T                      # (R + ...)^-1 B' Sx A
+        L[k] = Lk
+        P = _dot(AtSxB, Lk)                                # A' Sx B L
+        newSe = _dot(AK[k].T, _dot(Se, AK[k]))             # A'Sx B L + (A-KH)' Se (A-KH)
+        newSe += P
+        newSx = _dot(At, _dot(Sx, A))                      # Q + A' Sx (A - B L)
+        newSx -= P
+        newSx += Q[k]
+        if len(DsT):
+            newSx += _congruence_sum(DsT, _dot(_dot(Ks[k].T, Se), Ks[k]))
+        Sx, Se = newSx, newSe
+    return cost + X1 @ Sx @ X1 + np.trace((Se + Sx) @ S1)
+
+
 def kalman_lqg(A, B, C, C0, H, D, D0, E0, Q, R, X1, S1, *, rel_tol: float = 1e-12,
                max_iter: int = 500) -> LQGSolution:
     """Solve the finite-horizon LQG problem with multiplicative noise (Todorov 2005).
@@ -174,60 +245,18 @@ def kalman_lqg(A, B, C, C0, H, D, D0, E0, Q, R, X1, S1, *, rel_tol: float = 1e-1
     D0 = _matrix("D0", D0, k_obs)
     E0 = _matrix("E0", E0, n)
     C0C0, D0D0, E0E0 = C0 @ C0.T, D0 @ D0.T, E0 @ E0.T
-    At, Bt, Ht = A.T, B.T, H.T
     CsT, DsT = Cs.transpose(0, 2, 1).copy(), Ds.transpose(0, 2, 1).copy()
 
+    BCs = np.matmul(B, Cs)                                 # B C_i, (count, n, p)
     L = np.zeros((N - 1, p, n))
     K = np.zeros((N - 1, n, k_obs))
     costs: list[float] = []
     status = "max_iter"
     for it in range(max_iter):
-        # Forward pass: filter gains K given control gains L (kalman_lqg.m, first loop).
-        # Products shared between the updates are formed once (same algebra as kalman_lqg.m).
-        SiE, SiX, SiXE = S1.copy(), np.outer(X1, X1), np.zeros((n, n))
-        for k in range(N - 1):
-            HSiE = H @ SiE
-            M = HSiE @ Ht + D0D0
-            if len(Ds):
-                T = SiE + SiX + SiXE + SiXE.T
-                M = M + _congruence_sum(Ds, T)
-            ASiE = A @ SiE
-            Kk = _solve_right(M, ASiE @ Ht)                       # A SiE H' (H SiE H' + ...)^-1
-            K[k] = Kk
-            AL = A - B @ L[k]
-            AK = A - Kk @ H
-            newE = E0E0 + C0C0 + (ASiE - Kk @ HSiE) @ At         # E0E0' + C0C0' + (A-KH) SiE A'
-            if len(Cs):
-                LSiL = L[k] @ SiX @ L[k].T
-                newE = newE + B @ _congruence_sum(Cs, LSiL) @ Bt
-            ALSiXE = AL @ SiXE
-            ALSiXEHK = (ALSiXE @ Ht) @ Kk.T
-            SiX = E0E0 + Kk @ (HSiE @ At) + (AL @ SiX) @ AL.T + ALSiXEHK + ALSiXEHK.T
-            SiXE = ALSiXE @ AK.T - E0E0
-            SiE = newE
-
-        # Backward pass: control gains L given K, and the expected cost of the pair.
-        Sx, Se, cost = Q[N - 1].copy(), np.zeros((n, n)), 0.0
-        for k in range(N - 2, -1, -1):
-            Kk = K[k]
-            # trace(Sx C0C0') + trace(Se (K D0D0' K' + E0E0' + C0C0')), as elementwise sums
-            cost += np.vdot(Sx, C0C0) + np.vdot(Se, Kk @ D0D0 @ Kk.T + E0E0 + C0C0)
-            SxB = Sx @ B
-            M = R_arr[k] + Bt @ SxB
-            if len(Cs):
-                BSxeB = Bt @ (SxB + Se @ B)
-                M = M + _congruence_sum(CsT, BSxeB)
-            AtSxB = At @ SxB
-            Lk = _solve_right(M, AtSxB).T                        # (R + ...)^-1 B' Sx A
-            L[k] = Lk
-            AK = A - Kk @ H
-            newSe = AtSxB @ Lk + AK.T @ (Se @ AK)                # A'Sx B L + (A-KH)' Se (A-KH)
-            Sx = Q[k] + At @ (Sx @ A) - AtSxB @ Lk               # Q + A' Sx (A - B L)
-            if len(Ds):
-                KSeK = Kk.T @ Se @ Kk
-                Sx = Sx + _congruence_sum(DsT, KSeK)
-            Se = newSe
-        cost += X1 @ Sx @ X1 + np.trace((Se + Sx) @ S1)
+        _forward_pass(A, A - np.matmul(B, L), H, L, BCs, Ds, D0D0, E0E0, C0C0, X1, S1, K)
+        We = np.matmul(np.matmul(K, D0D0), K.transpose(0, 2, 1)) + (E0E0 + C0C0)
+        cost = _backward_pass(A, B, A - np.matmul(K, H), K, CsT, DsT, We, C0C0, Q, R_arr, X1,
+                              S1, L)
         costs.append(float(cost))
 
         if not np.isfinite(cost):

@@ -39,16 +39,18 @@ class LQGProblem:
         return kalman_lqg(**self.arrays(), rel_tol=rel_tol, max_iter=max_iter)
 
 
-def scenario_problem(sc: Scenario) -> LQGProblem:
-    """Augmented internal-model problem of a scenario (delay of ``sc.delay_steps``)."""
+def scenario_problem(sc: Scenario, chain: str = "sensed") -> LQGProblem:
+    """Delay-augmented internal-model problem of a scenario (delay of ``sc.delay_steps``;
+    ``chain`` as in ``cupball_plant.model.augment_delay``), starting at rest."""
     m = sc.internal
-    A, B, H, S = augment_delay(m.A, m.B, sc.H_internal, sc.delay_steps)
-    n_aug = A.shape[0]
+    aug = augment_delay(m.A, m.B, sc.H_internal, sc.delay_steps, chain)
+    S = aug.current
     Q = np.einsum("ia,kij,jb->kab", S, sc.state_cost(m.states), S)
-    X1 = np.tile(sc.x0_internal, sc.delay_steps + 1)
-    return LQGProblem(A=A, B=B, C=np.array(sc.motor_scale), C0=S.T @ sc.process_noise(m.states),
-                      H=H, D=np.array(0.0), D0=sc.sensory_noise, E0=S.T @ sc.estimation_noise,
-                      Q=Q, R=np.array(sc.effort_weight), X1=X1, S1=np.zeros((n_aug, n_aug)))
+    return LQGProblem(A=aug.A, B=aug.B, C=np.array(sc.motor_scale),
+                      C0=S.T @ sc.process_noise(m.states), H=aug.H, D=np.array(0.0),
+                      D0=sc.sensory_noise, E0=S.T @ sc.estimation_noise, Q=Q,
+                      R=np.array(sc.effort_weight), X1=aug.lift @ sc.x0_internal,
+                      S1=np.zeros((aug.n, aug.n)))
 
 
 def solve_scenario(sc: Scenario) -> LQGSolution:
