@@ -43,7 +43,7 @@ def main():
     sc = Scenario(load_config(), "full", 3)
     for chain in ("sensed", "state"):
         problem = scenario_problem(sc, chain)
-        sol, t = timed(lambda: problem.solve(rel_tol=sc.config.solver.rel_tol), args.repeats)
+        sol, t = timed(lambda p=problem: p.solve(rel_tol=sc.config.solver.rel_tol), args.repeats)
         report(f"gains, cup-ball block 3, {chain} delay chain ({problem.A.shape[0]} states, "
                f"{sc.n_steps} steps, {sol.iterations} it)", t)
     _, t = timed(lambda: reaching_problem().solve(rel_tol=1e-14), args.repeats)
