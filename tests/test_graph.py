@@ -98,11 +98,14 @@ def test_user_controller_by_module_path(cupball_graph, monkeypatch):
     np.testing.assert_allclose(rec.x[0, :, 0], -0.25, atol=1e-2)  # only noise moves the cup
 
 
-def _children_running(fragment):
-    me = str(os.getpid())
+def _children_running(fragment, parent=None):
+    """PIDs of the processes whose parent is ``parent`` (default: this one) and whose command
+    line contains ``fragment``."""
+    parent = str(os.getpid() if parent is None else parent)
     for proc in Path("/proc").iterdir():
         try:
-            if (proc / "stat").read_text().split()[3] == me and fragment in (proc / "cmdline").read_text():
+            if (proc / "stat").read_text().rsplit(")", 1)[1].split()[1] == parent and \
+                    fragment in (proc / "cmdline").read_text():
                 yield int(proc.name)
         except (OSError, IndexError):
             continue
@@ -173,3 +176,85 @@ def test_step_timeout_names_the_silent_node(tmp_path, monkeypatch):
     assert time.monotonic() - t0 < 15
     rec = read_recording(err.value.bag_dir)
     assert not rec.complete and rec.u.shape[1] == 5     # the 5 commands that were sent are kept
+
+
+def _stale_segments(shm=Path("/dev/shm")):
+    """Fast DDS segments whose owner has gone (their lock file can be taken)."""
+    import fcntl
+
+    stale = []
+    for lock in shm.glob("fastrtps_" + "?" * 16 + "_el"):
+        try:
+            with open(lock, "rb") as fh:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            stale.append(lock.name)
+        except OSError:
+            continue
+    return stale
+
+
+def test_a_run_leaves_no_shared_memory_segments(tmp_path):
+    """Node processes exit without destroying their DDS participants (node_main._leave); the
+    launcher then removes the segments they leave in /dev/shm, and those of killed nodes."""
+    run_graph(tmp_path / "bag", "full", 4, 1, 0)
+    assert _stale_segments() == []
+
+
+def test_nodes_do_not_outlive_a_killed_launcher(tmp_path, monkeypatch):
+    """SIGKILL the process that called run_graph in the middle of a run: its node processes get
+    SIGTERM from the kernel (PR_SET_PDEATHSIG) and exit instead of waiting forever."""
+    import subprocess
+    import sys
+
+    monkeypatch.setenv("PYTHONPATH", str(Path(__file__).parent) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    code = ("import sys; from cupball_bringup.launch import run_graph; "
+            "run_graph(sys.argv[1], 'full', 4, 1, 0, controller='zero_controller:MuteController', "
+            "step_timeout_s=60.0)")
+    launcher = subprocess.Popen([sys.executable, "-c", code, str(tmp_path / "bag")])
+    try:
+        deadline = time.monotonic() + 30
+        nodes = []
+        while len(nodes) < 6 and time.monotonic() < deadline:  # wait for all six node processes
+            time.sleep(0.2)
+            nodes = list(_children_running("cupball_bringup.host", parent=launcher.pid))
+        assert len(nodes) == 6, nodes
+        time.sleep(2.0)  # let the run start and stall at the silent controller
+        launcher.kill()
+        launcher.wait()
+        deadline = time.monotonic() + 10  # generous: the nodes react within a spin period (0.2 s)
+        while any(_alive(pid) for pid in nodes) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not [pid for pid in nodes if _alive(pid)]
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+
+
+def _alive(pid):
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def test_stale_segment_rule(tmp_path):
+    """A segment goes when its lock file can be locked and is older than min_age_s; a locked
+    (live) one and a young one stay."""
+    import fcntl
+
+    from cupball_bringup.shm import remove_stale_segments
+
+    names = {"live": "fastrtps_0123456789abcdef", "dead": "fastrtps_fedcba9876543210",
+             "young": "fastrtps_00000000ffffffff"}
+    for name in names.values():
+        (tmp_path / name).write_bytes(b"\0" * 64)
+        (tmp_path / f"{name}_el").touch()
+    old = time.time() - 60
+    for key in ("live", "dead"):
+        os.utime(tmp_path / f"{names[key]}_el", (old, old))
+    with open(tmp_path / f"{names['live']}_el", "rb") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)           # the owner is alive
+        assert remove_stale_segments(tmp_path, min_age_s=10.0) == 1
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == sorted([names["live"], f"{names['live']}_el", names["young"], f"{names['young']}_el"])

@@ -2,13 +2,14 @@
 
 Step k is handled when the driver has seen the state, observation and estimate of step k and
 (for k < N) the command of step k. A step that does not complete within
-``lockstep.step_timeout_s`` ends the run with an error naming the nodes that did not answer.
-Progress goes to stdout as ``progress K/N`` lines.
+``lockstep.step_timeout_s`` (step 0: plus the nodes' start-up link timeout) ends the run with an
+error naming the nodes that did not answer. Progress goes to stdout as ``progress K/N`` lines.
 """
 from __future__ import annotations
 
 import time
 
+from cupball_plant.node_main import LINK_TIMEOUT_S
 from cupball_plant.ros_io import (CLOCK_TOPIC, COMMAND_TOPIC, LOCKSTEP_QOS, LOOP_TOPICS,
                                   PUBLISHER_OF, LoopNode, set_stamp)
 from cupball_bringup.recording import stamp_ns
@@ -73,7 +74,10 @@ class ClockNode(LoopNode):
     def check_stall(self) -> None:
         if self.done or self.error:
             return
-        if time.monotonic() - self.last_progress > self.step_timeout_s:
+        # Step 0 also waits for the other nodes to find their peers, which they give up on (and
+        # report) after LINK_TIMEOUT_S: slow discovery on a loaded machine is not a silent node.
+        limit = self.step_timeout_s + (LINK_TIMEOUT_S if self.k <= 0 else 0.0)
+        if time.monotonic() - self.last_progress > limit:
             late = sorted({PUBLISHER_OF[t] for t in self.pending(self.k)})
             self.error = (f"step {self.k} (t = {self.k * self.spec.scenario.dt_s:.2f} s) did not complete "
-                          f"within {self.step_timeout_s} s: no answer from {', '.join(late)}")
+                          f"within {limit} s: no answer from {', '.join(late)}")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -27,6 +28,8 @@ import yaml
 from cupball_plant.params import Config, load_config
 from cupball_plant.scenario import Scenario
 from ofc_controller.problem import solve_scenario
+
+from .shm import remove_stale_segments
 
 NODES = {
     "plant": "cupball_plant.plant_node:PlantNode",
@@ -98,8 +101,7 @@ def ros_environment(domain_id: int) -> dict[str, str]:
     """Environment of every node process: own domain, localhost discovery, quick announcements."""
     env = dict(os.environ)
     env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               FASTRTPS_DEFAULT_PROFILES_FILE=str(PROFILE), RMW_IMPLEMENTATION="rmw_fastrtps_cpp",
-               FASTDDS_BUILTIN_TRANSPORTS="UDPv4")  # no shared-memory segments left by a killed node
+               FASTRTPS_DEFAULT_PROFILES_FILE=str(PROFILE), RMW_IMPLEMENTATION="rmw_fastrtps_cpp")
     env.setdefault("ROS_LOG_DIR", str(Path(tempfile.gettempdir()) / "cupball-ros-log"))
     env.pop("ROS_LOCALHOST_ONLY", None)
     return env
@@ -173,10 +175,13 @@ def run_graph(out: str | Path, internal_model: str = "full", block: int = 3, run
             if p.stdout:
                 p.stdout.close()
         lease.release()
+        remove_stale_segments()
     if failure:
-        raise GraphError(f"{failure}; partial recording kept in {out}", out)
-    return RunResult(out, time.monotonic() - t0, sc.n_steps, runs, lease.domain_id,
-                     timing.get("lockstep_s"), {k: v.read_text() for k, v in logs.items()})
+        raise GraphError(f"{failure}; partial recording kept in {out}; node logs in {work}", out)
+    result = RunResult(out, time.monotonic() - t0, sc.n_steps, runs, lease.domain_id,
+                       timing.get("lockstep_s"), {k: v.read_text() for k, v in logs.items()})
+    shutil.rmtree(work, ignore_errors=True)
+    return result
 
 
 def _read_progress(proc: subprocess.Popen, progress, timing: dict) -> None:

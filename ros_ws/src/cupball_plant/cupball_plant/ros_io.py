@@ -94,13 +94,16 @@ def decode(msg: JointState) -> np.ndarray:
     return np.frombuffer(msg.position, dtype=float).reshape(-1, len(msg.name)).copy()
 
 
-def wait_for_links(node: Node, executor, publishers=(), subscriptions=(), timeout_s: float = 10.0) -> None:
+def wait_for_links(node: Node, executor, publishers=(), subscriptions=(), timeout_s: float = 10.0,
+                   should_stop=lambda: False) -> None:
     """Wait until every publisher sees a subscriber and every subscription a publisher.
 
-    Raises TimeoutError naming the unmatched topics.
+    Raises TimeoutError naming the unmatched topics, InterruptedError once ``should_stop()``.
     """
     deadline = time.monotonic() + timeout_s
     while True:
+        if should_stop():
+            raise InterruptedError(f"{node.get_name()}: stopped while waiting for peers")
         missing = [p.topic_name for p in publishers if p.get_subscription_count() < 1]
         missing += [s.topic_name for s in subscriptions if node.count_publishers(s.topic_name) < 1]
         if not missing:
