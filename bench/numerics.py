@@ -41,19 +41,20 @@ def main():
     args = ap.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
     sc = Scenario(load_config(), "full", 3)
+    gains = {}
     for chain in ("sensed", "state"):
         problem = scenario_problem(sc, chain)
-        sol, t = timed(lambda p=problem: p.solve(rel_tol=sc.config.solver.rel_tol), args.repeats)
+        gains[chain], t = timed(lambda p=problem: p.solve(rel_tol=sc.config.solver.rel_tol),
+                                args.repeats)
         report(f"gains, cup-ball block 3, {chain} delay chain ({problem.A.shape[0]} states, "
-               f"{sc.n_steps} steps, {sol.iterations} it)", t)
+               f"{sc.n_steps} steps, {gains[chain].iterations} it)", t)
     _, t = timed(lambda: reaching_problem().solve(rel_tol=1e-14), args.repeats)
     report("gains, Todorov reaching example (5 states, 29 steps)", t)
-    gains = scenario_problem(sc).solve(rel_tol=sc.config.solver.rel_tol)
     # The first call of a process also pays the kernel's first touch of the result arrays
     # (runs x 201 x 19 doubles, about 300 MB for 10,000 runs); it is reported on its own.
-    _, first = timed(lambda: simulate(sc, args.runs, 0, gains), 1)
+    _, first = timed(lambda: simulate(sc, args.runs, 0, gains["sensed"]), 1)
     print(f"{f'Monte Carlo, {args.runs} runs, first call of the process':<70} {first[0]:8.4f} s")
-    _, t = timed(lambda: simulate(sc, args.runs, 0, gains), args.repeats)
+    _, t = timed(lambda: simulate(sc, args.runs, 0, gains["sensed"]), args.repeats)
     report(f"Monte Carlo, {args.runs} runs x {sc.n_steps} steps, later calls", t)
 
 

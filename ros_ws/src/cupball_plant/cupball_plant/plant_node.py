@@ -5,39 +5,28 @@ the command u[k] from /cupball/controller/command to compute x[k+1].
 """
 from __future__ import annotations
 
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from .dynamics import TruePlant
-from .ros_io import (CLOCK_TOPIC, COMMAND_TOPIC, LOCKSTEP_QOS, STATE_TOPIC, LoopNode, decode,
-                     encode, step_of)
+from .ros_io import COMMAND_TOPIC, LOCKSTEP_QOS, STATE_TOPIC, ClockedNode, decode, encode
 from .node_main import main_for
 
 
-class PlantNode(LoopNode):
+class PlantNode(ClockedNode):
     def __init__(self, **kwargs) -> None:
         super().__init__("plant", **kwargs)
         s = self.spec
         self.plant = TruePlant(s.scenario, s.seed, s.runs)
         self.states = s.scenario.plant.states
         self.k = 0           # step of self.plant.x
-        self.clock_k = -1    # latest step the clock allows
         self.published = -1
         self.commands: dict[int, JointState] = {}
         self.pub = self.create_publisher(JointState, STATE_TOPIC, LOCKSTEP_QOS)
-        self.sub_clock = self.create_subscription(Clock, CLOCK_TOPIC, self.on_clock, LOCKSTEP_QOS)
-        self.sub_cmd = self.create_subscription(JointState, COMMAND_TOPIC, self.on_command, LOCKSTEP_QOS)
+        self.sub_cmd = self.create_subscription(JointState, COMMAND_TOPIC,
+                                                self.buffer_into(self.commands), LOCKSTEP_QOS)
 
     def link_endpoints(self):
         return [self.pub], [self.sub_clock, self.sub_cmd]
-
-    def on_clock(self, msg: Clock) -> None:
-        self.clock_k = max(self.clock_k, step_of(msg, self.spec.dt_ns))
-        self.advance()
-
-    def on_command(self, msg: JointState) -> None:
-        self.commands.setdefault(step_of(msg, self.spec.dt_ns), msg)
-        self.advance()
 
     def advance(self) -> None:
         """Publish x[k] once the clock allows; apply u[k] once x[k] is out (either order)."""

@@ -16,6 +16,7 @@ import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from .params import PARAMETER_DOCS, Config
@@ -170,3 +171,28 @@ class LoopNode(Node):
 
         for pub in self.publishers:
             pub.wait_for_all_acked(Duration(seconds=timeout_s))
+
+
+class ClockedNode(LoopNode):
+    """A loop node that publishes step k once /clock has reached k (``clock_k``) and buffers
+    its inputs by step; ``advance()`` runs after every clock tick and every buffered input."""
+
+    def __init__(self, name: str, **kwargs) -> None:
+        super().__init__(name, **kwargs)
+        self.clock_k = -1    # latest step the clock allows
+        self.sub_clock = self.create_subscription(Clock, CLOCK_TOPIC, self.on_clock, LOCKSTEP_QOS)
+
+    def on_clock(self, msg: Clock) -> None:
+        self.clock_k = max(self.clock_k, step_of(msg, self.spec.dt_ns))
+        self.advance()
+
+    def buffer_into(self, store: dict):
+        """Subscription callback keeping the first message of each step in ``store``."""
+        def callback(msg: JointState) -> None:
+            store.setdefault(step_of(msg, self.spec.dt_ns), msg)
+            self.advance()
+        return callback
+
+    def advance(self) -> None:
+        raise NotImplementedError
+
