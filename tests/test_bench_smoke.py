@@ -29,7 +29,8 @@ def test_graph_benchmark_prints_figures():
 
 def test_solver_batch_benchmark_prints_figures():
     out = bench("solver_batch.py", "--problems", "2", "--repeats", "1")
-    assert re.search(r"ratio \d+\.\d+x", out) and re.search(r"median \d+\.\d+ ms per iteration", out), out
+    assert re.search(r"ratio \d+\.\d+x", out) and re.search(r"compiled vs numpy passes: \d+\.\d+x", out), out
+    assert len(re.findall(r"median \d+\.\d+ ms per iteration", out)) == 2, out
 
 
 @pytest.mark.graph

@@ -42,7 +42,6 @@ def test_batched_cache_path_equals_single_solves(config, monkeypatch):
     monkeypatch.setattr(gain_cache, "_memory", {})
     single = [solve_scenario(sc) for sc in scs]
     monkeypatch.setattr(gain_cache, "_memory", {})
-    monkeypatch.setattr(gain_cache, "BATCH_MIN", 2)   # force the batched solver
     batched = solve_scenarios(scs, use_disk=False)
     for a, b in zip(single, batched):
         assert a.iterations == b.iterations

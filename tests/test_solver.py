@@ -132,19 +132,44 @@ def _delay_line_problem(seed=1, cols=(0, 1), plant=3, delay=3):
                 Q=Q, R=0.3 * np.eye(1), X1=rng.standard_normal(n), S1=0.01 * np.eye(n))
 
 
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "numpy"])
 @pytest.mark.parametrize("cols", [(0, 1), (2, 0)])
-def test_structured_passes_match_the_literal_transcription(cols):
+def test_structured_passes_match_the_literal_transcription(cols, compiled):
     """A delay line observed through a selection H (consecutive columns: slices; not
     consecutive: index arrays), one control: the passes' structured products (slice copies for
     the shift rows, selections for H, the one-control signal-dependent term) give
-    kalman_lqg.m's costs, L and K to rounding."""
-    from cupball_core.kalman_lqg import _prepare
+    kalman_lqg.m's costs, L and K to rounding. Without state-dependent observation noise
+    (D = 0) the compiled passes (``lqg_kernels``) solve it, with D the numpy passes."""
+    from cupball_core.kalman_lqg import _prepare, compiled_case
     problem = _delay_line_problem(cols=cols)
+    if compiled:
+        problem["D"] = 0.0
     pr = _prepare(**problem)
     assert pr["m"] == 3 and pr["hs"] is not None and pr["bb"] is not None
     assert isinstance(pr["hs"], slice) == (cols == (0, 1))
+    assert compiled_case(pr) == compiled
     sol = kalman_lqg(**problem, rel_tol=0.0, max_iter=8)
-    L, K, costs = _literal_kalman_lqg(**problem, iterations=8)
+    L, K, costs = _literal_kalman_lqg(**{**problem, "D": pr["Ds"].sum(axis=0)}, iterations=8)
+    np.testing.assert_allclose(sol.cost, costs, rtol=1e-10)
+    np.testing.assert_allclose(sol.L, L, rtol=0, atol=1e-10 * np.abs(L).max())
+    np.testing.assert_allclose(sol.K, K, rtol=0, atol=1e-10 * np.abs(K).max())
+
+
+def test_singular_innovation_covariance_falls_back_to_pinv(monkeypatch):
+    """No sensory noise and no initial spread: H SiE H' + D0 D0' is 0 until the delay line
+    fills, so the compiled forward pass gives up and the numpy passes' pinv solves it; the
+    result is kalman_lqg.m's (pinv) to rounding. Broken once on purpose: a kernel that does
+    not report the singular matrix gives NaN gains -> fails."""
+    from cupball_core import kalman_lqg as kl
+    problem = {**_delay_line_problem(), "D": 0.0, "D0": 0.0, "S1": 0.0}
+    calls = []
+    real = kl.numpy_iteration
+    monkeypatch.setattr(kl, "numpy_iteration", lambda *a: calls.append(1) or real(*a))
+    sol = kalman_lqg(**problem, rel_tol=0.0, max_iter=6)
+    n, k = problem["A"].shape[0], problem["H"].shape[0]
+    L, K, costs = _literal_kalman_lqg(**{**problem, "D": np.zeros((k, n)), "D0": np.zeros((k, k)),
+                                         "S1": np.zeros((n, n))}, iterations=6)
+    assert len(calls) == 6                               # every iteration fell back
     np.testing.assert_allclose(sol.cost, costs, rtol=1e-10)
     np.testing.assert_allclose(sol.L, L, rtol=0, atol=1e-10 * np.abs(L).max())
     np.testing.assert_allclose(sol.K, K, rtol=0, atol=1e-10 * np.abs(K).max())

@@ -48,3 +48,15 @@ def test_batch_of_different_shapes_is_refused():
     with pytest.raises(ValueError, match="different shapes"):
         kalman_lqg_batch([_noisy_random_problem(0), scenario_problem(
             Scenario(load_config(), "full", 3)).arrays()])
+
+
+@pytest.mark.parametrize("model", ["full", "no_impedance", "rigid"])
+def test_compiled_passes_equal_numpy_passes_on_cupball_problems(model):
+    """Every internal model, both delay-line layouts (sensed: 7 + 4 d states; state: 7 (d + 1)),
+    a short and the shipped delay: the compiled passes give the numpy passes' iterations, costs,
+    L and K to 1e-12 (observed differences ~1e-14: summation order only)."""
+    cfg = load_config()
+    for delay, chain in ((2, "state"), (5, "sensed"), (5, "state")):
+        c = cfg.replace(**{"sensing.delay_steps": delay})
+        p = scenario_problem(Scenario(c, model, 4), chain=chain).arrays()
+        _assert_equal([kalman_lqg(**p, rel_tol=1e-10)], [kalman_lqg(**p, rel_tol=1e-10, compiled=False)])

@@ -23,13 +23,10 @@ from .kalman_lqg import LQGSolution
 if TYPE_CHECKING:  # the problem type is only named here; problem.py imports this module
     from .problem import LQGProblem
 
-SOLVER_VERSION = "kalman_lqg-py-1"
+#: Part of every key: gains of another solver version are not served (2: compiled passes,
+#: equal to version 1's numpy passes to rounding).
+SOLVER_VERSION = "kalman_lqg-py-2"
 MEMORY_ENTRIES = 256
-#: Fewer misses than this are solved one at a time. Measured (bench/sweep.py, 8 LHS points = 48
-#: problems of mixed delays and 3-27 iterations): batched 2.06 s per point, single 1.48 s; for
-#: tiny stacks the batched passes cost more per problem
-#: than the single ones for tiny stacks: 2 problems took 50 ms per pass against 6 ms single).
-BATCH_MIN = 64
 _memory: dict[str, LQGSolution] = {}  # insertion order = recency (least recent first)
 
 
@@ -117,8 +114,7 @@ def cached_solve_many(problems: list["LQGProblem"], rel_tol: float = 1e-12, max_
     out: list = [_lookup(k, use_disk) for k in keys]
     todo = {k: i for i, (k, s) in enumerate(zip(keys, out)) if s is None}  # duplicates solved once
     misses = [problems[i] for i in todo.values()]
-    solved = (solve_problems(misses, rel_tol=rel_tol, max_iter=max_iter) if len(misses) >= BATCH_MIN
-              else [p.solve(rel_tol=rel_tol, max_iter=max_iter) for p in misses])
+    solved = solve_problems(misses, rel_tol=rel_tol, max_iter=max_iter) if misses else []
     fresh = {}
     for k, sol in zip(todo, solved):
         try:

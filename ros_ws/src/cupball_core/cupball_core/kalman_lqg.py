@@ -175,7 +175,7 @@ def _selection(H: np.ndarray) -> slice | np.ndarray | None:
 _dot = np.dot
 
 
-def _forward_pass(TL, TR, s, H, hs, Ls, BCBC, bb, Ds, D0D0, noise3, X1, S1, K, one=None):
+def _forward_pass(TL, TR, s, H, hs, Ls, BCBC, bb, Ds, D0D0, noise3, X1, S1, K):
     """Filter gains K[k] (written in place) for control gains Ls.
 
     TL[k], TR[k]: (3, m, n) top rows of the left factors (A, A-BL[k], A-BL[k]) and the right
@@ -183,19 +183,9 @@ def _forward_pass(TL, TR, s, H, hs, Ls, BCBC, bb, Ds, D0D0, noise3, X1, S1, K, o
     hs: the columns H selects (``_selection``) or None. BCBC: (n*n, p*p) sum_i (B C_i) (x)
     (B C_i), or None; bb: for one control, (rows, block) of sum_i (B C_i)(B C_i)' on the rows
     of B that are not zero (used instead of BCBC), else None. noise3: (3, n, n) constant terms.
-    one: for one control, (T, j, b) with T (m, n) the top rows of A, not zero only in columns
-    j, and b = B[:m, 0]; TL and TR are then None: A - b L[k] is not formed, the products are
-    T[:, j] S[j] - b (L S) and W[:, j] T[:, j]' - (W L') b' (a |j|-column product and two
-    vector products instead of m x n x n products).
     """
     n = S1.shape[0]
-    if one is not None:
-        T, j, bv = one
-        m = T.shape[0]
-        Tj = T[:, j].copy()
-        Tjt = Tj.T.copy()
-    else:
-        m = TL.shape[2]
+    m = TL.shape[2]
     r = n - m
     Ht = H.T
     S = np.empty((3, n, n))                            # [SiE, SiXE, SiX]
@@ -205,7 +195,6 @@ def _forward_pass(TL, TR, s, H, hs, Ls, BCBC, bb, Ds, D0D0, noise3, X1, S1, K, o
     hs2 = (hs, hs) if isinstance(hs, slice) else (np.ix_(hs, hs) if pick else None)
     if bb is not None:
         brows, bblock = bb
-    Lv = Ls[:, 0]                                      # (N-1, n): the one row of each L[k]
     for k in range(K.shape[0]):
         SiE = S[0]
         if pick:
@@ -215,24 +204,14 @@ def _forward_pass(TL, TR, s, H, hs, Ls, BCBC, bb, Ds, D0D0, noise3, X1, S1, K, o
             M += D0D0
         if len(Ds):
             M = M + _congruence_sum(Ds, SiE + S[2] + S[1] + S[1].T)
-        if one is not None:
-            Lk = Lv[k]
-            LS = _dot(Lk, S[1:])                           # [L SiXE, L SiX]
-            np.matmul(Tj, S[:, j], out=W[:, :m])
-            W[1:, :m] -= bv[:, None] * LS[:, None, :]
-        else:
-            np.matmul(TL[k], S, out=W[:, :m])
+        np.matmul(TL[k], S, out=W[:, :m])
         W[:, m:] = S[:, s:s + r]                           # W = [A SiE, Y, (A-BL) SiX]
         G = W[0][:, hs] if pick else _dot(W[0], Ht)        # A SiE H'
         Kk = _solve_right(M, G)                            # A SiE H' (H SiE H' + ...)^-1
         K[k] = Kk
         KG = _dot(Kk, G.T)                                 # K H SiE A'
         Z = _dot(W[1][:, hs] if pick else _dot(W[1], Ht), Kk.T)   # (A-BL) SiXE H' K'
-        if one is not None:
-            np.matmul(W[:, :, j], Tjt, out=Snew[:, :, :m])
-            Snew[2, :, :m] -= _dot(W[2], Lk)[:, None] * bv
-        else:
-            np.matmul(W, TR[k].transpose(0, 2, 1), out=Snew[:, :, :m])
+        np.matmul(W, TR[k].transpose(0, 2, 1), out=Snew[:, :, :m])
         Snew[:, :, m:] = W[:, :, s:s + r]                  # [A SiE A', Y A', (A-BL) SiX (A-BL)']
         Snew += noise3                                     # + [E0E0' + C0C0', -E0E0', E0E0']
         Snew[0] -= KG                                      # SiE: (A-KH) SiE A' + ...
@@ -241,63 +220,42 @@ def _forward_pass(TL, TR, s, H, hs, Ls, BCBC, bb, Ds, D0D0, noise3, X1, S1, K, o
         Snew[2] += Z
         Snew[2] += Z.T
         if bb is not None:                                 # SiE: + (L SiX L') sum_i B C_i C_i' B'
-            LSiX = LS[1] if one is not None else _dot(Lv[k], S[2])
-            Snew[0, brows, brows] += _dot(LSiX, Lv[k]) * bblock
+            LSiX = _dot(Ls[k, 0], S[2])
+            Snew[0, brows, brows] += _dot(LSiX, Ls[k, 0]) * bblock
         elif BCBC is not None:                             # SiE: + sum_i B C_i L SiX L' C_i' B'
             LSiL = _dot(_dot(Ls[k], S[2]), Ls[k].T)
             Snew[0] += _dot(BCBC, LSiL.ravel()).reshape(n, n)
         S, Snew = Snew, S
 
 
-def _backward_pass(A, T, j, s, B, hs, AK, Ks, CC, DsT, We, C0C0, Q, R, X1, S1, L):
+def _backward_pass(A, T, s, B, AK, Ks, CC, DsT, We, C0C0, Q, R, X1, S1, L):
     """Control gains L[k] (written in place) for filter gains Ks, with AK[k] = A - K[k] H and
     We[k] = K[k] D0D0' K[k]' + E0E0' + C0C0'; returns the expected cost of the pair.
 
-    T: (m, n) top rows of A, not zero only in columns j (a slice); rows m.. copy states s..
-    and B[m:] = 0 (``_shift_rows``). A' Sx A and (A-KH)' Se (A-KH) stay dense products: formed
-    from the blocks (m x |j| x n products and slice copies; for Se with a selection H,
-    A' V - K' V on H's rows, V = Se A - Se K on its columns) they were measured slower
-    (8-13 numpy calls against 2). CC: (p*p, p*p) sum_i C_i' (x) C_i' or None.
+    T: (m, n) top rows of A; rows m.. copy states s.. and B[m:] = 0 (``_shift_rows``).
+    CC: (p*p, p*p) sum_i C_i' (x) C_i' or None.
     """
     n, m = T.shape[1], T.shape[0]
     r = n - m
     Bm, Tt = B[:m], T.T
     BmT = Bm.T
     sr = slice(s, s + r)
-    # One control with a positive effort cost: the p x p solve is a division (a 1 x 1 Cholesky
-    # solve differs from it by rounding only), and the products with B are vector products.
-    one = B.shape[1] == 1 and bool(np.all(R[:, 0, 0] > 0)) and (CC is None or CC[0, 0] >= 0)
-    bv, R1 = Bm[:, 0].copy(), R[:, 0, 0].copy()
-    cc = None if CC is None else float(CC[0, 0])
-
     At = A.T
     Sx, Se, cost = Q[-1].copy(), np.zeros((n, n)), 0.0
     for k in range(L.shape[0] - 1, -1, -1):
         # trace(Sx C0C0') + trace(Se (K D0D0' K' + E0E0' + C0C0')), as elementwise sums
         cost += np.vdot(Sx, C0C0) + np.vdot(Se, We[k])
-        if one:                                            # one control: scalars and vectors
-            SxB = _dot(Sx[:, :m], bv)
-            bsxb = _dot(bv, SxB[:m])
-            Mk = R1[k] + bsxb
-            if cc is not None:                             # + c^2 b' (Sx + Se) b
-                Mk += cc * (bsxb + _dot(bv, _dot(Se[:m, :m], bv)))
-            AtSxB = _dot(SxB[:m], T)                       # A' Sx b
-            AtSxB[sr] += SxB[m:]
-            Lk = AtSxB / Mk                                # (R + ...)^-1 b' Sx A
-            L[k, 0] = Lk
-            P = AtSxB[:, None] * Lk                        # A' Sx B L
-        else:
-            SxB = _dot(Sx[:, :m], Bm)
-            BSxB = _dot(BmT, SxB[:m])
-            M = R[k] + BSxB
-            if CC is not None:                             # + sum_i C_i' B' (Sx + Se) B C_i
-                BSB = BSxB + _dot(BmT, _dot(Se[:m, :m], Bm))
-                M += _dot(CC, BSB.ravel()).reshape(M.shape)
-            AtSxB = _dot(Tt, SxB[:m])                      # A' Sx B
-            AtSxB[sr] += SxB[m:]
-            Lk = _solve_right(M, AtSxB).T                  # (R + ...)^-1 B' Sx A
-            L[k] = Lk
-            P = _dot(AtSxB, Lk)                            # A' Sx B L
+        SxB = _dot(Sx[:, :m], Bm)
+        BSxB = _dot(BmT, SxB[:m])
+        M = R[k] + BSxB
+        if CC is not None:                                 # + sum_i C_i' B' (Sx + Se) B C_i
+            BSB = BSxB + _dot(BmT, _dot(Se[:m, :m], Bm))
+            M += _dot(CC, BSB.ravel()).reshape(M.shape)
+        AtSxB = _dot(Tt, SxB[:m])                          # A' Sx B
+        AtSxB[sr] += SxB[m:]
+        Lk = _solve_right(M, AtSxB).T                      # (R + ...)^-1 B' Sx A
+        L[k] = Lk
+        P = _dot(AtSxB, Lk)                                # A' Sx B L
         newSe = _dot(AK[k].T, _dot(Se, AK[k]))             # (A-KH)' Se (A-KH)
         newSe += P                                         # A'Sx B L + (A-KH)' Se (A-KH)
         newSx = _dot(At, _dot(Sx, A))                      # Q + A' Sx (A - B L)
@@ -395,8 +353,39 @@ def _expected_trajectory(A, B, L, X1) -> np.ndarray:
     return Xa
 
 
+def compiled_case(pr: dict) -> bool:
+    """Whether the compiled passes (``lqg_kernels``) solve a prepared problem: one control,
+    a selection H, no state-dependent observation noise (every cupball problem)."""
+    return pr["B"].shape[1] == 1 and pr["hs"] is not None and len(pr["Ds"]) == 0
+
+
+def compiled_passes(pr: dict):
+    """``lqg_kernels.CompiledPasses`` of a prepared problem in ``compiled_case``, else None.
+    numba is imported here, not at module level, so processes that only load cached gains
+    (the graph's nodes) do not pay for it."""
+    if not compiled_case(pr):
+        return None
+    from .lqg_kernels import CompiledPasses
+    return CompiledPasses(pr)
+
+
+def numpy_iteration(pr: dict, L: np.ndarray, K: np.ndarray) -> float:
+    """One iteration of the numpy passes on a prepared problem: K from L, then L from K (in
+    place, L (N-1, p, n), K (N-1, n, k)); the expected cost of the new pair."""
+    A, B, H, T, m, s = pr["A"], pr["B"], pr["H"], pr["T"], pr["m"], pr["s"]
+    TBL = T - np.matmul(B[:m], L)                          # top rows of A - B L[k]
+    Tb = np.broadcast_to(T, TBL.shape)
+    TL = np.stack([Tb, TBL, TBL], axis=1)
+    TR = np.stack([Tb, Tb, TBL], axis=1)
+    _forward_pass(TL, TR, s, H, pr["hs"], L, pr["BCBC"], pr["bb"], pr["Ds"], pr["D0D0"],
+                  pr["noise3"], pr["X1"], pr["S1"], K)
+    We = np.matmul(np.matmul(K, pr["D0D0"]), K.transpose(0, 2, 1)) + (pr["E0E0"] + pr["C0C0"])
+    return _backward_pass(A, T, s, B, A - np.matmul(K, H), K, pr["CC"], pr["DsT"], We,
+                          pr["C0C0"], pr["Q"], pr["R"], pr["X1"], pr["S1"], L)
+
+
 def kalman_lqg(A, B, C, C0, H, D, D0, E0, Q, R, X1, S1, *, rel_tol: float = 1e-12,
-               max_iter: int = 500) -> LQGSolution:
+               max_iter: int = 500, compiled: bool = True) -> LQGSolution:
     """Solve the finite-horizon LQG problem with multiplicative noise (Todorov 2005).
 
     Parameters
@@ -411,6 +400,8 @@ def kalman_lqg(A, B, C, C0, H, D, D0, E0, Q, R, X1, S1, *, rel_tol: float = 1e-1
     X1 : (n,) initial mean; S1 : (n, n) initial covariance.
     rel_tol : stop when |cost[i] - cost[i-1]| <= rel_tol * |cost[i]|.
     max_iter : iteration cap.
+    compiled : use the compiled passes where they apply (``compiled_case``); False: the numpy
+        passes throughout (the reference the compiled ones are tested against).
 
     Returns
     -------
@@ -422,34 +413,27 @@ def kalman_lqg(A, B, C, C0, H, D, D0, E0, Q, R, X1, S1, *, rel_tol: float = 1e-1
     """
     t0 = time.perf_counter()
     pr = _prepare(A, B, C, C0, H, D, D0, E0, Q, R, X1, S1)
-    A, B, H, Q, R_arr, X1, S1 = (pr[v] for v in ("A", "B", "H", "Q", "R", "X1", "S1"))
-    Ds, DsT, C0C0, D0D0, E0E0 = (pr[v] for v in ("Ds", "DsT", "C0C0", "D0D0", "E0E0"))
-    m, s, T, noise3, BCBC, CC = (pr[v] for v in ("m", "s", "T", "noise3", "BCBC", "CC"))
-    j, hs, bb = pr["j"], pr["hs"], pr["bb"]
-    N, n, p, k_obs = Q.shape[0], A.shape[0], B.shape[1], H.shape[0]
+    return solve_prepared(pr, rel_tol, max_iter, t0, compiled_passes(pr) if compiled else None)
+
+
+def solve_prepared(pr: dict, rel_tol: float, max_iter: int, t0: float, passes) -> LQGSolution:
+    """kalman_lqg's iteration on a prepared problem (``_prepare``) with ``passes`` (from
+    ``compiled_passes``; None: the numpy passes); t0: perf_counter at the start of the solve
+    (for ``seconds``)."""
+    N, n, p, k_obs = pr["Q"].shape[0], pr["A"].shape[0], pr["B"].shape[1], pr["H"].shape[0]
     L = np.zeros((N - 1, p, n))
     K = np.zeros((N - 1, n, k_obs))
     costs: list[float] = []
     for _ in range(max_iter):
-        if p == 1:
-            _forward_pass(None, None, s, H, hs, L, BCBC, bb, Ds, D0D0, noise3, X1, S1, K,
-                          one=(T, j, B[:m, 0].copy()))
-        else:
-            TBL = T - np.matmul(B[:m], L)                  # top rows of A - B L[k]
-            TL = np.stack([np.broadcast_to(T, TBL.shape), TBL, TBL], axis=1)
-            TR = np.stack([np.broadcast_to(T, TBL.shape), np.broadcast_to(T, TBL.shape), TBL],
-                          axis=1)
-            _forward_pass(TL, TR, s, H, hs, L, BCBC, bb, Ds, D0D0, noise3, X1, S1, K)
-        We = np.matmul(np.matmul(K, D0D0), K.transpose(0, 2, 1)) + (E0E0 + C0C0)
-        cost = _backward_pass(A, T, j, s, B, hs, A - np.matmul(K, H), K, CC, DsT, We, C0C0, Q, R_arr, X1, S1, L)
+        cost = passes.iteration(L, K) if passes is not None else None
+        if cost is None:                                   # not the kernels' case, or pinv needed
+            cost = numpy_iteration(pr, L, K)
         costs.append(float(cost))
-
         status = _stop_status(costs, rel_tol)
         if status is not None:
             break
     else:
         status = "max_iter"
-
-    Xa = _expected_trajectory(A, B, L, X1)
+    Xa = _expected_trajectory(pr["A"], pr["B"], L, pr["X1"])
     return LQGSolution(L=L, K=K, cost=np.asarray(costs), Xa=Xa, iterations=len(costs),
                        status=status, seconds=time.perf_counter() - t0)

@@ -1,14 +1,13 @@
 """kalman_lqg for a stack of problems of one shape, in one call.
 
-The passes are ``kalman_lqg``'s (same recursions, same shared products, same delay-line
-structure of A) with a leading problem axis: every product is one ``np.matmul`` over the
-stack, so numpy's per-call cost is paid once per step for all problems instead of once per
-problem. Each problem stops at its own convergence (``kalman_lqg._stop_status``); finished
-problems drop out of the stack. Results equal one-at-a-time ``kalman_lqg`` solves to rounding
-(tested to 1e-12 relative: L, K, costs, iterations, status).
-
-The single-problem passes are kept separate (2-D ``np.dot`` costs less per call than
-``np.matmul`` on stacks, and the single loop is call-bound); the equality test guards the two.
+Problems of the compiled passes' case (one control, selection H, D = 0: every cupball
+problem; ``kalman_lqg.compiled_case``) are solved one at a time: compiled, a solve has no
+per-call cost left for a stack to share (measured: docs/benchmarks.md). The others run the
+numpy passes with a leading problem axis: every product is one ``np.matmul`` over the stack,
+so numpy's per-call cost is paid once per step for all problems instead of once per problem.
+Each problem stops at its own convergence (``kalman_lqg._stop_status``); finished problems
+drop out of the stack. Results equal one-at-a-time ``kalman_lqg`` solves to rounding (tested
+to 1e-12 relative: L, K, costs, iterations, status).
 """
 from __future__ import annotations
 
@@ -18,8 +17,8 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
-from .kalman_lqg import (LQGSolution, _expected_trajectory, _prepare,
-                         _solve_right, _stop_status)
+from .kalman_lqg import (LQGSolution, _expected_trajectory, _prepare, _solve_right,
+                         _stop_status, compiled_passes, solve_prepared)
 
 _ARGS = ("A", "B", "C", "C0", "H", "D", "D0", "E0", "Q", "R", "X1", "S1")
 
@@ -110,141 +109,21 @@ def _backward_pass(A, T, s, B, AK, Ks, CC, DsT, We, C0C0, Q, R, X1, S1, L):
             + np.trace((Se + Sx) @ S1, axis1=1, axis2=2))
 
 
-def _rmul(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
-    """X_p Y for a stack X (..., a, b) and one matrix Y (b, c): one gemm over all rows."""
-    return (X.reshape(-1, X.shape[-1]) @ Y).reshape(X.shape[:-1] + (Y.shape[1],))
-
-
-def _lmul(Y: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """Y X_p for one matrix Y (c, a) and a stack X (P, a, b): one gemm, (X_p' Y')'."""
-    return _t(_rmul(_t(X), Y.T))
-
-
-def _forward_shared(T, j, s, hs, Bv, Lv, bb, D0D0, noise3, X1, S1, K):
-    """``_forward_pass`` for a stack of problems sharing A, B (one control, Bv: B[:m, 0]) and a
-    selection H (columns hs): products with A's top rows T (not zero in columns j) are single
-    gemms over the whole stack (``_rmul``, ``_lmul``); only the gain products (n x k x n) stay
-    per problem. Lv: (P, N-1, n) the one row of each L[k]."""
-    P, n, m = S1.shape[0], S1.shape[1], T.shape[0]
-    r = n - m
-    Tj = T[:, j]
-    TjT = Tj.T.copy()
-    hs2 = (slice(None), hs, hs) if isinstance(hs, slice) else np.ix_(np.arange(P), hs, hs)
-    S = np.empty((P, 3, n, n))
-    S[:, 0], S[:, 1], S[:, 2] = S1, 0.0, X1[:, :, None] * X1[:, None, :]
-    W, Snew = np.empty_like(S), np.empty_like(S)
-    for k in range(K.shape[1]):
-        M = S[:, 0][hs2] + D0D0                          # H SiE H' + D0 D0'
-        Lk = Lv[:, k]
-        LS = np.einsum("pi,pcij->pcj", Lk, S[:, 1:])     # [L SiXE, L SiX]
-        top = W[:, :, :m]
-        top[...] = _lmul(Tj, S[:, :, j].reshape(P * 3, -1, n)).reshape(P, 3, m, n)
-        top[:, 1:] -= Bv[:, None] * LS[:, :, None, :]      # [A SiE, (A-BL) SiXE, (A-BL) SiX]
-        W[:, :, m:] = S[:, :, s:s + r]
-        G = W[:, 0][:, :, hs]                            # A SiE H'
-        Kk = _t(_solve_sym(M, _t(G)))
-        K[:, k] = Kk
-        KG = Kk @ _t(G)
-        Z = W[:, 1][:, :, hs] @ _t(Kk)
-        Snew[..., :m] = _rmul(W[..., j], TjT)
-        Snew[:, 2, :, :m] -= (np.einsum("pij,pj->pi", W[:, 2], Lk)[:, :, None] * Bv)
-        Snew[..., m:] = W[..., s:s + r]
-        Snew += noise3
-        Snew[:, 0] -= KG
-        Snew[:, 1] -= Z
-        Snew[:, 2] += KG
-        Snew[:, 2] += Z
-        Snew[:, 2] += _t(Z)
-        if bb is not None:                               # + (L SiX L') sum_i B C_i C_i' B'
-            brows, bblock = bb
-            q = np.einsum("pi,pi->p", LS[:, 1], Lk)
-            Snew[:, 0, brows, brows] += q[:, None, None] * bblock
-        S, Snew = Snew, S
-
-
-def _backward_shared(T, j, s, hs, Bv, Ks, CC, We, C0C0, Q, R, X1, S1, Lv):
-    """``_backward_pass`` for problems sharing A, B (one control) and a selection H, as in
-    ``_forward_shared``; Lv (P, N-1, n) is written in place; returns the expected costs (P,).
-    CC: (P,) the one entry of sum_i C_i' (x) C_i', or None."""
-    P, n, m = Q.shape[0], Q.shape[2], T.shape[0]
-    r = n - m
-    sr = slice(s, s + r)
-    Tj = T[:, j].copy()
-    Tjt = Tj.T.copy()
-    R1 = R[:, :, 0, 0]
-
-    def right_a(X):                                      # X_p A
-        Y = np.zeros((P, n, n))
-        Y[:, :, j] = _rmul(X[:, :, :m], Tj)
-        Y[:, :, sr] += X[:, :, m:]
-        return Y
-
-    def left_at(Y):                                      # A' Y_p
-        out = np.zeros((P, n, n))
-        out[:, j] = _lmul(Tjt, Y[:, :m])
-        out[:, sr] += Y[:, m:]
-        return out
-
-    Sx, Se, cost = Q[:, -1].copy(), np.zeros((P, n, n)), np.zeros(P)
-    for k in range(Lv.shape[1] - 1, -1, -1):
-        cost += (Sx * C0C0).sum(axis=(1, 2)) + (Se * We[:, k]).sum(axis=(1, 2))
-        SxB = _rmul(Sx[:, :, :m], Bv[:, None])[:, :, 0]  # (P, n)
-        BSxB = SxB[:, :m] @ Bv
-        M = R1[:, k] + BSxB
-        if CC is not None:
-            M = M + CC * (BSxB + _rmul(Se[:, :m, :m], Bv[:, None])[:, :, 0] @ Bv)
-        AtSxB = SxB[:, :m] @ T                           # A' Sx B
-        AtSxB[:, sr] += SxB[:, m:]
-        Lk = AtSxB / M[:, None]
-        Lv[:, k] = Lk
-        PL = AtSxB[:, :, None] * Lk[:, None, :]
-        Kk = Ks[:, k]
-        V = right_a(Se)                                  # Se (A - K H)
-        V[:, :, hs] -= Se @ Kk
-        newSe = left_at(V)
-        newSe[:, hs] -= _t(Kk) @ V
-        newSe += PL
-        newSx = left_at(right_a(Sx))
-        newSx -= PL
-        newSx += Q[:, k]
-        Sx, Se = newSx, newSe
-    X1S = X1[:, None, :]
-    return (cost + (X1S @ Sx @ _t(X1S))[:, 0, 0]
-            + np.trace((Se + Sx) @ S1, axis1=1, axis2=2))
-
-
-def _shared(preps: list[dict], m: int, s: int) -> bool:
-    """Whether the problems share A, B and H, with one control, a selection H and no
-    state-dependent observation noise: the case of ``_forward_shared`` / ``_backward_shared``
-    (e.g. a sweep over noise and cost weights of one cup-ball model)."""
-    first = preps[0]
-    if first["B"].shape[1] != 1 or first["hs"] is None or (first["m"], first["s"]) != (m, s):
-        return False
-    return all(len(p["Ds"]) == 0 and all(np.array_equal(p[v], first[v]) for v in ("A", "B", "H"))
-               for p in preps)
+def _check_one_shape(preps: list[dict]) -> None:
+    shapes = {(p["A"].shape, p["B"].shape, p["H"].shape, p["Q"].shape) for p in preps}
+    if len(shapes) > 1:
+        raise ValueError(f"kalman_lqg_batch: problems of different shapes {sorted(shapes)}; "
+                         "use solve_problems to group them")
 
 
 def _stack(preps: list[dict]) -> dict:
     """The prepared problems as stacks (P, ...); noise stacks padded to a common count."""
     n = preps[0]["A"].shape[0]
-    shapes = {(p["A"].shape, p["B"].shape, p["H"].shape, p["Q"].shape) for p in preps}
-    if len(shapes) != 1:
-        raise ValueError(f"kalman_lqg_batch: problems of different shapes {sorted(shapes)}; "
-                         "use solve_problems to group them")
     st = {v: np.stack([p[v] for p in preps]) for v in
           ("A", "B", "H", "Q", "R", "X1", "S1", "C0C0", "D0D0", "E0E0", "noise3")}
     structure = {(p["m"], p["s"]) for p in preps}
     m, s = structure.pop() if len(structure) == 1 else (n, 0)
     st["m"], st["s"], st["T"] = m, s, st["A"][:, :m].copy()
-    st["shared"] = _shared(preps, m, s)
-    if st["shared"]:                                     # one control: 1 x 1 C terms per problem
-        st["j"], st["hs"] = preps[0]["j"], preps[0]["hs"]
-        st["CC1"] = np.array([0.0 if p["CC"] is None else p["CC"][0, 0] for p in preps])
-        rows = next((p["bb"][0] for p in preps if p["bb"] is not None), slice(0, 0))
-        size = rows.stop - rows.start
-        st["bblock"] = np.stack([np.zeros((size, size)) if p["bb"] is None else p["bb"][1]
-                                 for p in preps])
-        st["bb_rows"] = rows
     for key in ("BCBC", "CC"):
         mats = [p[key] for p in preps]
         like = next((x for x in mats if x is not None), None)
@@ -278,11 +157,33 @@ def kalman_lqg_batch(problems: Iterable[Mapping], *, rel_tol: float = 1e-12,
 
     problems: mappings of kalman_lqg's arguments (A, B, C, C0, H, D, D0, E0, Q, R, X1, S1;
     shapes and units as in ``kalman_lqg``), e.g. ``LQGProblem.arrays()``. Returns one
-    LQGSolution per problem, in order, equal to ``kalman_lqg(**problem)`` to rounding; each
-    solution's ``seconds`` is the batch's wall time divided by the number of problems.
+    LQGSolution per problem, in order, equal to ``kalman_lqg(**problem)`` to rounding.
+    Problems the compiled passes solve (``kalman_lqg.compiled_case``: every cupball problem)
+    are solved one at a time, exactly as ``kalman_lqg`` does; the others are stacked on the
+    numpy passes, each solution's ``seconds`` then being the stack's wall time per problem.
     """
-    t0 = time.perf_counter()
     preps = [_prepare(**{v: pr[v] for v in _ARGS}) for pr in problems]
+    _check_one_shape(preps)
+    sols: list[LQGSolution | None] = [None] * len(preps)
+    stacked = []
+    for i, pr in enumerate(preps):
+        passes = compiled_passes(pr)
+        if passes is not None:
+            sols[i] = solve_prepared(pr, rel_tol, max_iter, time.perf_counter(), passes)
+        else:
+            stacked.append(i)
+    if len(stacked) == 1:                                # a stack of one costs more than a solve
+        sols[stacked[0]] = solve_prepared(preps[stacked[0]], rel_tol, max_iter, time.perf_counter(), None)
+        stacked = []
+    for i, sol in zip(stacked, _solve_stacked([preps[i] for i in stacked], rel_tol, max_iter)):
+        sols[i] = sol
+    return sols
+
+
+def _solve_stacked(preps: list[dict], rel_tol: float, max_iter: int) -> list[LQGSolution]:
+    """kalman_lqg's iteration on a stack of prepared problems, the numpy passes batched over
+    the stack; each problem leaves the stack when it stops (``_stop_status``)."""
+    t0 = time.perf_counter()
     if not preps:
         return []
     st = _stack(preps)
@@ -296,18 +197,8 @@ def kalman_lqg_batch(problems: Iterable[Mapping], *, rel_tol: float = 1e-12,
     out: dict[int, tuple] = {}
     for it in range(max_iter):
         w = work
-        T, B, L, K = w["T"], w["B"], w["L"], w["K"]
-        if st["shared"]:
-            T0, Bv = T[0], B[0, :m, 0]
-            bb = (st["bb_rows"], w["bblock"]) if st["bb_rows"].stop > 0 else None
-            _forward_shared(T0, st["j"], st["s"], st["hs"], Bv, L[:, :, 0], bb, w["D0D0"],
-                            w["noise3"], w["X1"], w["S1"], K)
-            We = K @ w["D0D0"][:, None] @ _t(K) + (w["E0E0"] + w["C0C0"])[:, None]
-            CC1 = w["CC1"] if st["bb_rows"].stop > 0 else None
-            cost = _backward_shared(T0, st["j"], st["s"], st["hs"], Bv, K, CC1, We, w["C0C0"],
-                                    w["Q"], w["R"], w["X1"], w["S1"], L[:, :, 0])
-        else:
-            cost = _iteration(w, st, m)
+        L, K = w["L"], w["K"]
+        cost = _iteration(w, st, m)
         done = np.zeros(len(index), dtype=bool)
         for row, prob in enumerate(index):
             costs[prob].append(float(cost[row]))
