@@ -9,7 +9,8 @@ import pytest
 from cupball_experiments.batch import realised_cost, simulate
 from cupball_core.scenario import Scenario
 from cupball_core import gain_cache
-from cupball_core.problem import scenario_problem, solve_scenario
+from cupball_core import problem as problem_module
+from cupball_core.problem import scenario_problem, solve_scenario, solve_scenarios
 
 
 def test_monte_carlo_cost_matches_expected_cost(config):
@@ -102,6 +103,21 @@ def test_gain_cache_reuses_and_keys_on_inputs(config, tmp_path, monkeypatch):
     k2 = gain_cache.problem_key(scenario_problem(other), 1e-10, 500)
     assert k1 != k2 and k1 == gain_cache.problem_key(scenario_problem(sc), 1e-10, 500)
     assert gain_cache.problem_key(scenario_problem(sc), 1e-11, 500) != k1
+
+
+def test_a_scenario_builds_its_problem_once(config, monkeypatch):
+    """One problem (built, hashed) per Scenario object, shared by the batched solve, later
+    lookups and a rollout's filter and policy. Broken once (on purpose): ``Scenario.problem``
+    a plain property -> built 4 times."""
+    built = []
+    real = problem_module.scenario_problem
+    monkeypatch.setattr(problem_module, "scenario_problem", lambda sc, chain="sensed": built.append(sc) or real(sc, chain))
+    sc = Scenario(config, "rigid", 3)
+    solve_scenarios([sc], use_disk=False)
+    solve_scenario(sc)
+    simulate(sc, 1, None)
+    assert built == [sc]
+    assert sc.problem.digest == real(sc).digest  # the cached digest is that of a fresh build
 
 
 def test_runs_must_be_positive(config):

@@ -1,12 +1,13 @@
 """Gains keyed by a hash of everything they depend on, reused across runs and processes.
 
-The key is the SHA-256 of the solver version, the stopping rule and every problem array
-(shape, dtype and bytes). Entries live in memory and as ``<key>.npz`` files in the cache
-directory (``$CUPBALL_CACHE_DIR``, default ``~/.cache/cupball/gains``), written atomically so
-concurrent processes never read a half-written file. The memory holds the ``MEMORY_ENTRIES``
-most recently used solutions (a sweep solves thousands of problems, each ~0.3 MB).
-``cached_solve_many`` solves the misses of a list of problems with the batched solver
-(``kalman_lqg_batch.solve_problems``; equal to one-at-a-time solves to rounding, tested).
+The key is the SHA-256 of the solver version, the stopping rule and the SHA-256 of every
+problem array (name, shape, dtype and bytes; ``LQGProblem.digest``). Entries live in memory
+and as ``<key>.npz`` files in the cache directory (``$CUPBALL_CACHE_DIR``, default
+``~/.cache/cupball/gains``), written atomically so concurrent processes never read a
+half-written file. The memory holds the ``MEMORY_ENTRIES`` most recently used solutions (a
+sweep solves thousands of problems, each ~0.3 MB). ``cached_solve_many`` solves the misses
+of a list of problems with the batched solver (``kalman_lqg_batch.solve_problems``; equal to
+one-at-a-time solves to rounding, tested).
 """
 from __future__ import annotations
 
@@ -45,12 +46,9 @@ def cache_dir() -> Path:
 
 
 def problem_key(problem: "LQGProblem", rel_tol: float, max_iter: int) -> str:
-    h = hashlib.sha256(f"{SOLVER_VERSION}|{rel_tol!r}|{max_iter}".encode())
-    for name, arr in sorted(problem.arrays().items()):
-        arr = np.ascontiguousarray(arr)
-        h.update(f"|{name}{arr.shape}{arr.dtype}".encode())
-        h.update(arr.tobytes())
-    return h.hexdigest()
+    """SHA-256 of the solver version, the stopping rule and the problem's arrays (their hash,
+    ``LQGProblem.digest``, computed once per problem object)."""
+    return hashlib.sha256(f"{SOLVER_VERSION}|{rel_tol!r}|{max_iter}|{problem.digest}".encode()).hexdigest()
 
 
 def _write(path: Path, sol: LQGSolution) -> None:

@@ -5,7 +5,9 @@ never enters it (the plant is simulated, not optimised for).
 """
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, fields
+from functools import cached_property
 
 import numpy as np
 
@@ -36,6 +38,17 @@ class LQGProblem:
     def arrays(self) -> dict[str, np.ndarray]:
         return {f.name: np.asarray(getattr(self, f.name), dtype=float) for f in fields(self)}
 
+    @cached_property
+    def digest(self) -> str:
+        """SHA-256 of every array (name, shape, dtype and bytes), the part of the gain cache's key
+        that costs: hashed once per problem (a problem's arrays are never changed)."""
+        h = hashlib.sha256()
+        for name, arr in sorted(self.arrays().items()):
+            arr = np.ascontiguousarray(arr)
+            h.update(f"|{name}{arr.shape}{arr.dtype}".encode())
+            h.update(arr)  # the buffer itself, no copy
+        return h.hexdigest()
+
     def solve(self, rel_tol: float = 1e-12, max_iter: int = 500) -> LQGSolution:
         return kalman_lqg(**self.arrays(), rel_tol=rel_tol, max_iter=max_iter)
 
@@ -46,7 +59,8 @@ def scenario_problem(sc: Scenario, chain: str = "sensed") -> LQGProblem:
     m = sc.internal
     aug = augment_delay(m.A, m.B, sc.H_internal, sc.delay_steps, chain)
     S = aug.current
-    Q = S.T @ sc.state_cost(m.states) @ S  # (N+1, n_aug, n_aug); a broadcast matmul, not einsum (20x faster)
+    Q = np.zeros((sc.n_steps + 1, aug.n, aug.n))  # S' Q S with S = [I 0]: Q on the present state z[:n],
+    Q[:, :m.n, :m.n] = sc.state_cost(m.states)   # zero elsewhere (exactly; 8x faster than the matmul)
     return LQGProblem(A=aug.A, B=aug.B, C=np.array(sc.motor_scale),
                       C0=S.T @ sc.process_noise(m.states), H=aug.H, D=np.array(0.0),
                       D0=sc.sensory_noise, E0=S.T @ sc.estimation_noise, Q=Q,
@@ -55,8 +69,9 @@ def scenario_problem(sc: Scenario, chain: str = "sensed") -> LQGProblem:
 
 
 def solve_scenario(sc: Scenario) -> LQGSolution:
-    """Gains of a scenario from the gain cache (solved once per distinct problem)."""
-    return cached_solve(scenario_problem(sc), rel_tol=sc.config.solver.rel_tol,
+    """Gains of a scenario from the gain cache (solved once per distinct problem; the problem
+    built and hashed once per ``Scenario`` object, ``Scenario.problem``)."""
+    return cached_solve(sc.problem, rel_tol=sc.config.solver.rel_tol,
                         max_iter=sc.config.solver.max_iter)
 
 
@@ -69,5 +84,5 @@ def solve_scenarios(scenarios: list[Scenario], use_disk: bool = True) -> list[LQ
     if not scenarios:
         return []
     solver = scenarios[0].config.solver
-    return cached_solve_many([scenario_problem(sc) for sc in scenarios], rel_tol=solver.rel_tol,
+    return cached_solve_many([sc.problem for sc in scenarios], rel_tol=solver.rel_tol,
                              max_iter=solver.max_iter, use_disk=use_disk)

@@ -10,11 +10,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .model import INTERNAL_MODELS, LinearModel, continuous_model, discretise, initial_state
 from .config import COST_STATES, Config
+
+if TYPE_CHECKING:
+    from .problem import LQGProblem
 
 
 def selector(states, names) -> np.ndarray:
@@ -75,6 +79,14 @@ class Scenario:
     def internal(self) -> LinearModel:
         """The model the estimator and controller believe in."""
         return self._discrete(self.internal_model)
+
+    @cached_property
+    def problem(self) -> LQGProblem:
+        """The delay-augmented LQG problem (``problem.scenario_problem``), built once per
+        scenario object: the gain-cache lookups and the estimator all read this one."""
+        from .problem import scenario_problem  # problem.py builds on this module
+
+        return scenario_problem(self)
 
     @property
     def observed(self) -> list[str]:

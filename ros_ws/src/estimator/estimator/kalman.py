@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from cupball_core.noise import NoiseStream
-from cupball_core.problem import scenario_problem, solve_scenario
+from cupball_core.problem import solve_scenario
 from cupball_core.scenario import Scenario
 
 
@@ -19,7 +19,7 @@ class DelayKalmanFilter:
     The gains K are the scenario's kalman_lqg solution (from the gain cache)."""
 
     def __init__(self, scenario: Scenario, seed: int | None, runs: int) -> None:
-        problem = scenario_problem(scenario)
+        problem = scenario.problem
         self.A, self.B, self.H, self.E0 = problem.A, problem.B, problem.H, problem.E0
         self.K = solve_scenario(scenario).K
         self.n_current = scenario.internal.n
