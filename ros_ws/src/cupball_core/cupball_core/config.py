@@ -200,8 +200,9 @@ class Config:
         sections: dict[str, dict[str, Any]] = {s: {} for s in SECTIONS}
         for key, value in flat.items():
             section, _, name = key.partition(".")
-            _require(section in SECTIONS and name in _field_types(SECTIONS[section]), key, value,
-                     f"a known parameter (one of {sorted(cls().to_flat())})")
+            if not (section in SECTIONS and name in _field_types(SECTIONS[section])):
+                # the known names (a default Config) are listed only when the check fails
+                _require(False, key, value, f"a known parameter (one of {sorted(cls().to_flat())})")
             sections[section][name] = _coerce(key, value, _field_types(SECTIONS[section])[name])
         return cls(**{s: SECTIONS[s](**kw) for s, kw in sections.items()})
 
