@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from cupball_experiments.batch import realised_cost, simulate
+from cupball_core.noise import NoiseStream
 from cupball_core.scenario import Scenario
 from cupball_core import gain_cache
 from cupball_core import problem as problem_module
@@ -103,6 +104,19 @@ def test_gain_cache_reuses_and_keys_on_inputs(config, tmp_path, monkeypatch):
     k2 = gain_cache.problem_key(scenario_problem(other), 1e-10, 500)
     assert k1 != k2 and k1 == gain_cache.problem_key(scenario_problem(sc), 1e-10, 500)
     assert gain_cache.problem_key(scenario_problem(sc), 1e-11, 500) != k1
+
+
+@pytest.mark.parametrize("model", ["full", "no_impedance"])
+def test_noise_free_run_equals_the_noisy_formulas_with_zero_draws(config, monkeypatch, model):
+    """Seed None: the plant, sensor and filter leave their zero noise terms out; every array
+    equals that of the full noisy formulas fed zero draws. Broken once (on purpose): the
+    sensor's noise-free branch reading the newest state instead of the delayed one -> fails."""
+    sc = Scenario(config, model, 3)
+    fast = simulate(sc, 2, None)
+    monkeypatch.setattr(NoiseStream, "draw", lambda self: np.zeros(self.shape))
+    slow = simulate(sc, 2, 0)  # seeded, so the noisy formulas run, every draw zero
+    for name in ("x", "y", "xhat", "u"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
 
 
 def test_a_scenario_builds_its_problem_once(config, monkeypatch):

@@ -21,9 +21,14 @@ class LinearPlant:
         self.x = np.tile(scenario.x0_plant, (runs, 1))
         self._process = NoiseStream(seed, "process", runs, m.n)
         self._motor = NoiseStream(seed, "motor", runs, m.B.shape[1])
+        self._noise_free = seed is None
 
     def step(self, u: np.ndarray) -> np.ndarray:
-        """Apply commands u (runs, p): x[k+1] = A x + B (1 + c eps) u + C0 w. Returns x[k+1]."""
+        """Apply commands u (runs, p): x[k+1] = A x + B (1 + c eps) u + C0 w. Returns x[k+1].
+        Noise-free (seed None) the zero noise terms are left out: the same numbers, faster."""
+        if self._noise_free:
+            self.x = self.x @ self.A.T + u @ self.B.T
+            return self.x
         w, eps = self._process.draw(), self._motor.draw()
         self.x = self.x @ self.A.T + (u * (1.0 + self.motor_scale * eps)) @ self.B.T + w @ self.C0.T
         return self.x

@@ -21,11 +21,15 @@ class DelayedSensor:
         self.delay_steps = scenario.delay_steps
         self._buffer: deque[np.ndarray] = deque(maxlen=self.delay_steps + 1)
         self._noise = NoiseStream(seed, "sensory", runs, self.H.shape[0])
+        self._noise_free = seed is None
 
     def observe(self, x: np.ndarray) -> np.ndarray:
-        """Take the true state (runs, 7) of this step, return this step's observation (runs, k)."""
+        """Take the true state (runs, 7) of this step, return this step's observation (runs, k)
+        (noise-free, seed None, without the zero noise term: the same numbers, faster)."""
         if not self._buffer:
             self._buffer.extend([x] * (self.delay_steps + 1))
         else:
             self._buffer.append(x)
+        if self._noise_free:
+            return self._buffer[0] @ self.H.T
         return self._buffer[0] @ self.H.T + self._noise.draw() @ self.D0.T

@@ -26,16 +26,19 @@ class DelayKalmanFilter:
         self.xhat = np.tile(problem.X1, (runs, 1))
         self.k = 0
         self._noise = NoiseStream(seed, "estimation", runs, self.E0.shape[1])
+        self._noise_free = seed is None
 
     @property
     def current(self) -> np.ndarray:
         return self.xhat[:, :self.n_current]
 
     def update(self, u: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Advance from step k to k+1 with commands u (runs, p) and observations y (runs, k)."""
+        """Advance from step k to k+1 with commands u (runs, p) and observations y (runs, k)
+        (noise-free, seed None, without the zero noise term: the same numbers, faster)."""
         xhat = self.xhat
         innovation = y - xhat @ self.H.T
-        self.xhat = (xhat @ self.A.T + u @ self.B.T + innovation @ self.K[self.k].T
-                     + self._noise.draw() @ self.E0.T)
+        self.xhat = xhat @ self.A.T + u @ self.B.T + innovation @ self.K[self.k].T
+        if not self._noise_free:
+            self.xhat = self.xhat + self._noise.draw() @ self.E0.T
         self.k += 1
         return self.current
