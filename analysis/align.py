@@ -10,6 +10,7 @@ filter, onset and trimming.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
@@ -25,10 +26,15 @@ FINE_DT_S = 0.001
 VARIABLES = ("x", "xdot", "phi", "phidot")
 
 
+@lru_cache(maxsize=8)
+def _butterworth(dt_s: float) -> np.ndarray:
+    """Second-order sections of the filter for a sampling interval dt_s (s), designed once."""
+    return butter(ORDER, CUTOFF_HZ, fs=1.0 / dt_s, output="sos")
+
+
 def lowpass(v: np.ndarray, dt_s: float) -> np.ndarray:
     """2nd-order Butterworth at 8 Hz, zero-phase (forward-backward), on a uniform grid."""
-    sos = butter(ORDER, CUTOFF_HZ, fs=1.0 / dt_s, output="sos")
-    return sosfiltfilt(sos, v)
+    return sosfiltfilt(_butterworth(dt_s).copy(), v)  # a copy: scipy wants a writable array
 
 
 def onset_index(speed: np.ndarray, dt_s: float, baseline: bool = True) -> int:

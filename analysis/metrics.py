@@ -47,22 +47,31 @@ def bazzi_peaks_of(a: Aligned):
     return bazzi_peaks(a.data["xdot"], DT_S, movement_phase_end(a))
 
 
+def _rmse_nrmse(data: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (14) along the last axis: RMSE of ``data`` (one trajectory, or one per row) against
+    ``reference`` (state units) and nRMSE (% of the range of each ``data`` trajectory)."""
+    rmse = np.sqrt(np.mean((data - reference) ** 2, axis=-1))
+    return rmse, 100 * rmse / np.ptp(data, axis=-1)
+
+
 def errors(data: dict[str, np.ndarray], reference: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
     """Eq. (14) for one trajectory: per variable the RMSE against the reference (state units)
     and the nRMSE (% of the range of ``data``, the experimental trajectory). Equal lengths."""
     out = {"rmse": {}, "nrmse": {}}
     for var in VARIABLES:
-        e = float(np.sqrt(np.mean((np.asarray(data[var]) - np.asarray(reference[var])) ** 2)))
-        out["rmse"][var] = e
-        out["nrmse"][var] = 100 * e / float(np.ptp(data[var]))
+        e, ne = _rmse_nrmse(np.asarray(data[var]), np.asarray(reference[var]))
+        out["rmse"][var], out["nrmse"][var] = float(e), float(ne)
     return out
 
 
 def rmse_table(trials: list[Aligned], sim_mean: dict[str, np.ndarray]) -> dict[str, dict[str, np.ndarray]]:
     """Per trial and variable: RMSE against the simulated mean and nRMSE (% of the trial's
     range). Every trajectory must already be truncated to the common length."""
-    each = [errors(t.data, sim_mean) for t in trials]
-    return {k: {var: np.array([e[k][var] for e in each]) for var in VARIABLES} for k in ("rmse", "nrmse")}
+    out = {"rmse": {}, "nrmse": {}}
+    for var in VARIABLES:
+        stacked = np.array([t.data[var] for t in trials])   # (trials, n)
+        out["rmse"][var], out["nrmse"][var] = _rmse_nrmse(stacked, np.asarray(sim_mean[var]))
+    return out
 
 
 def mean_sd(values) -> dict[str, float]:

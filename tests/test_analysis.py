@@ -5,9 +5,11 @@ import numpy as np
 import pytest
 
 from analysis.__main__ import main as analysis_main
-from analysis.align import align_samples, align_uniform, lowpass, onset_index, truncate
+from scipy.signal import butter, sosfiltfilt
+
+from analysis.align import VARIABLES, align_samples, align_uniform, lowpass, onset_index, truncate
 from analysis.human import bundled_trials, load_trial, model_coordinates
-from analysis.metrics import rmse_table
+from analysis.metrics import errors, rmse_table
 from analysis.peaks import velocity_peaks
 
 
@@ -86,6 +88,30 @@ def test_rmse_and_nrmse_known_answer():
     for var in ("x", "xdot", "phi", "phidot"):
         assert table["rmse"][var][0] == pytest.approx(0.01)
         assert table["nrmse"][var][0] == pytest.approx(100 * 0.01 / np.ptp(cut[0].data[var]))
+
+
+def test_rmse_table_of_many_trials_equals_each_trials_errors():
+    """The stacked computation (one array op per variable over all trials) gives exactly the
+    numbers of eq. (14) trial by trial. Broken once (on purpose): the mean over the trial axis
+    (axis 0) instead of time -> fails."""
+    rng = np.random.default_rng(4)
+    trials = [align_uniform({v: rng.standard_normal(130 + 7 * i).cumsum() * 0.01 for v in VARIABLES}, 0.01)
+              for i in range(5)]
+    n, (cut,) = truncate([trials])
+    sim = {v: rng.standard_normal(n) * 0.01 for v in VARIABLES}
+    table = rmse_table(cut, sim)
+    for i, t in enumerate(cut):
+        e = errors(t.data, sim)
+        for k in ("rmse", "nrmse"):
+            assert [table[k][v][i] for v in VARIABLES] == [e[k][v] for v in VARIABLES]
+
+
+@pytest.mark.parametrize("dt", [0.01, 0.001])
+def test_lowpass_uses_the_filter_of_its_sampling_rate(dt):
+    """The filter design is cached per sampling interval; the output is that of a fresh design."""
+    v = np.random.default_rng(1).standard_normal(400)
+    lowpass(v, 0.01 if dt == 0.001 else 0.001)  # the other rate's design cached too
+    np.testing.assert_array_equal(lowpass(v, dt), sosfiltfilt(butter(2, 8.0, fs=1 / dt, output="sos"), v))
 
 
 def test_ball_angle_sign_matches_the_model():
