@@ -43,11 +43,11 @@ def test_claims_on_constructed_cases(kw, expected):
 def test_scenario_facts_are_those_of_the_expected_trajectory(config):
     """Residual amplitude = max |phi| of the noise-free run over its last 0.2 s (20 samples)."""
     from cupball_core.scenario import Scenario
-    from cupball_experiments.batch import simulate
+    from cupball_experiments.batch import expected_rollout, simulate
     from cupball_experiments.evaluate import evaluate
 
     row = evaluate(config, "rigid", 3)
-    f = scenario_facts(config, "rigid", 3, row)
+    f = scenario_facts(expected_rollout(Scenario(config, "rigid", 3)), row)
     phi = simulate(Scenario(config, "rigid", 3), 1, None).state("phi")[0]
     assert f["residual_phi_amplitude_rad"] == np.max(np.abs(phi[-20:]))
     assert f["final_x_error_m"] == row["expected_final_x_error_m"]

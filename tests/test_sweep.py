@@ -5,11 +5,15 @@ import signal
 import time
 
 import cloudpickle
+import numpy as np
 import pytest
 
 from cupball_core.config import Config
+from cupball_core.scenario import Scenario
 from cupball_experiments import openparams as op
-from cupball_experiments.objective import Context, evaluate_points
+from cupball_experiments.batch import simulate
+from cupball_experiments.evaluate import evaluate
+from cupball_experiments.objective import Context, evaluate_points, human
 from cupball_experiments.sweep import Store, dask_client, run_points
 
 import sys
@@ -125,3 +129,27 @@ def test_real_evaluations_are_deterministic_and_chunking_free(tmp_path):
     alone = evaluate_points(pts[1:2], ctx)
     assert together[1]["objective"] == pytest.approx(alone[0]["objective"], rel=0, abs=1e-9)
     assert together[1]["claims"] == alone[0]["claims"]
+
+
+def test_a_record_equals_its_straightforward_recomputation():
+    """evaluate_points simulates each scenario once (its row and its claim facts share the run);
+    the record equals one rebuilt from ``evaluate`` of every model and block and a separate
+    noise-free run per scenario, exactly. Broken once (on purpose): every scenario's facts
+    from the first scenario's run -> fails."""
+    ctx = Context(participants=("AK", "AP"))
+    point = {**op.shipped_point(Config()), "delay_steps": 7, "log10_hold_scale": 4.5}
+    rec = evaluate_points([point], ctx)[0]
+    cfg = ctx.config().replace(**op.overlay(point, ctx.config()))
+    hum = human(ctx.human_dir, ctx.participants)
+    facts = iter(rec["scenarios"])
+    for b in ctx.blocks:
+        for m in ctx.models:
+            row = evaluate(cfg, m, b, human=hum[b] if m == "full" else None)
+            phi = simulate(Scenario(cfg, m, b), 1, None).state("phi")[0]
+            f = next(facts)
+            assert (f["internal_model"], f["block"], f["iterations"]) == (m, b, row["iterations"])
+            assert (f["peak_times_s"], f["final_x_error_m"]) == (row["expected_peak_times_s"], row["expected_final_x_error_m"])
+            assert f["residual_phi_amplitude_rad"] == np.max(np.abs(phi[-20:]))
+            if m == "full":
+                assert rec["blocks"][str(b)] == {"mean_nrmse": row["mean_nrmse"], "by_participant": {
+                    p: float(np.mean(list(v.values()))) for p, v in row["nrmse_by_participant"].items()}}

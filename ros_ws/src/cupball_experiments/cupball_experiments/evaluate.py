@@ -17,7 +17,7 @@ from cupball_core.config import Config
 from cupball_core.problem import solve_scenario
 from cupball_core.scenario import Scenario
 
-from .batch import expected_rollout, simulate
+from .batch import Rollout, expected_rollout, simulate
 
 
 def evaluate(config: Config, internal_model: str = "full", block: int = 3, runs: int = 0, seed: int = 0,
@@ -35,11 +35,18 @@ def evaluate(config: Config, internal_model: str = "full", block: int = 3, runs:
     their mean over variables ``mean_nrmse``.
     """
     sc = Scenario(config, internal_model, block, plant)
+    return evaluate_rollout(expected_rollout(sc, controller), controller, runs, seed, human)
+
+
+def evaluate_rollout(mean: Rollout, controller: str = registry.DEFAULTS["controller"], runs: int = 0,
+                     seed: int = 0, human: list[Aligned] | dict[str, list[Aligned]] | None = None) -> dict:
+    """``evaluate`` of a scenario whose expected trajectory ``mean`` (``expected_rollout`` of
+    ``mean.scenario`` with ``controller``) is at hand, e.g. to use it also for other facts."""
+    sc = mean.scenario
     gains = solve_scenario(sc)
-    mean = expected_rollout(sc, controller)
     aligned = align_states(mean.states, mean.x, sc.dt_s)[0]
     pk = peaks_of(aligned)
-    row = {"internal_model": internal_model, "block": block, "plant": plant, "controller": controller,
+    row = {"internal_model": sc.internal_model, "block": sc.block, "plant": sc.plant, "controller": controller,
            "iterations": gains.iterations, "expected_cost": float(gains.expected_cost),
            "expected_peak_times_s": [round(float(t), 2) for t in pk.times_s],
            "expected_peak_ratio": float(pk.ratio),

@@ -2,14 +2,15 @@
 
 ``evaluate_point(point, ctx)`` is a pure function of the point and the context (the base
 configuration as dotted names, the human-data folder and which participants, blocks, models):
-it solves the 3 models x 2 blocks (batched through the gain cache, memory only), calls
-``evaluate.evaluate`` per scenario (the full model against the human trials), and computes
-the claim facts from the *expected* trajectories (noise-free closed loop of the linear plant,
-which is the mean of the stochastic runs exactly): two-peak share 1 or 0, the expected ratio
-as the median, the final x error, and the residual |phi| amplitude = max |phi| over the last
-0.2 s. The record is JSON-ready. Objective (``objective_value``): the mean over blocks of the
-mean over participants (equally weighted) of the mean nRMSE (%) over x, xdot, phi, phidot, as
-``calibrate.objective``, plus optional peak-ratio and peak-timing terms.
+it solves the 3 models x 2 blocks (batched through the gain cache, memory only), simulates
+each scenario's *expected* trajectory once (noise-free closed loop of the linear plant, which
+is the mean of the stochastic runs exactly), evaluates it (``evaluate.evaluate_rollout``, as
+``evaluate.evaluate``: the full model against the human trials), and computes the claim facts
+from it: two-peak share 1 or 0, the expected ratio as the median, the final x error, and the
+residual |phi| amplitude = max |phi| over the last 0.2 s. The record is JSON-ready. Objective
+(``objective_value``): the mean over blocks of the mean over participants (equally weighted)
+of the mean nRMSE (%) over x, xdot, phi, phidot, as ``calibrate.objective``, plus optional
+peak-ratio and peak-timing terms.
 """
 from __future__ import annotations
 
@@ -26,10 +27,10 @@ from cupball_core.config import Config
 from cupball_core.problem import solve_scenarios
 from cupball_core.scenario import Scenario
 
-from .batch import expected_rollout
+from .batch import Rollout, expected_rollout
 from .calibrate import human_trials_by_block
 from .claims import claims
-from .evaluate import evaluate
+from .evaluate import evaluate_rollout
 from .openparams import canonical, overlay, point_key
 
 MODELS = ("full", "no_impedance", "rigid")
@@ -81,14 +82,14 @@ def experiment(human_dir: str, participants: tuple | None) -> dict:
     return out
 
 
-def scenario_facts(cfg: Config, model: str, block: int, row: dict) -> dict:
-    """Claim facts of one scenario from its expected trajectory (see the module docstring)."""
-    sc = Scenario(cfg, model, block)
-    mean = expected_rollout(sc)
+def scenario_facts(mean: Rollout, row: dict) -> dict:
+    """Claim facts of one scenario from its expected trajectory ``mean`` and its ``evaluate``
+    row (see the module docstring)."""
+    sc = mean.scenario
     tail = max(1, round(TAIL_S / sc.dt_s))
     ratio = row["expected_peak_ratio"]
     two = len(row["expected_peak_times_s"]) >= 2 and np.isfinite(ratio)
-    return {"internal_model": model, "block": block, "two_peak_fraction": 1.0 if two else 0.0,
+    return {"internal_model": sc.internal_model, "block": sc.block, "two_peak_fraction": 1.0 if two else 0.0,
             "peak_ratio_median": float(ratio) if two else None,
             "peak_times_s": row["expected_peak_times_s"],
             "final_x_error_m": row["expected_final_x_error_m"],
@@ -96,44 +97,61 @@ def scenario_facts(cfg: Config, model: str, block: int, row: dict) -> dict:
             "iterations": row["iterations"]}
 
 
+def point_scenarios(point: dict, ctx: Context) -> list[Scenario]:
+    """The scenarios of a point: its configuration in every block x internal model (that order)."""
+    base = ctx.config()
+    cfg = base.replace(**overlay(point, base))
+    return [Scenario(cfg, m, b) for b in ctx.blocks for m in ctx.models]
+
+
 def evaluate_point(point: dict, ctx: Context) -> dict:
     """The record of one point (see the module docstring); a non-converging solve gives
     ``error`` and objective ``FAILED`` instead of raising."""
-    t0 = time.perf_counter()
-    point = canonical(point)
-    rec = {"key": point_key(point), "point": point, "error": None}
-    cfg = ctx.config().replace(**overlay(point, ctx.config()))
-    scen = [Scenario(cfg, m, b) for b in ctx.blocks for m in ctx.models]
-    failed = [f"{sc.internal_model} b{sc.block}: {s}" for sc, s in zip(scen, solve_scenarios(scen, use_disk=False))
-              if isinstance(s, RuntimeError)]
-    if failed:
-        rec.update(error="; ".join(failed), objective=FAILED, seconds=time.perf_counter() - t0)
-        return rec
-    hum = human(ctx.human_dir, ctx.participants)
-    blocks, scenarios = {}, []
-    for b in ctx.blocks:
-        for m in ctx.models:
-            row = evaluate(cfg, m, b, human=hum.get(b) if m == "full" else None)
-            scenarios.append(scenario_facts(cfg, m, b, row))
-            if m == "full":
-                blocks[str(b)] = {"mean_nrmse": row.get("mean_nrmse"),
-                                  "by_participant": {p: float(np.mean(list(v.values())))
-                                                     for p, v in row.get("nrmse_by_participant", {}).items()}}
-    rec["blocks"] = blocks
-    rec["scenarios"] = scenarios
-    rec["claims"] = [{k: c[k] for k in ("block", "claim", "holds")}
-                     for c in claims({"scenarios": scenarios, "experiment": experiment(ctx.human_dir, ctx.participants)})]
-    rec["objective"] = objective_value(rec, ctx)
-    rec["seconds"] = time.perf_counter() - t0
-    return rec
+    return evaluate_points([point], ctx)[0]
 
 
 def evaluate_points(points: list[dict], ctx: Context) -> list[dict]:
     """``evaluate_point`` of each point, all their scenarios solved first in one batched call
-    (same-shape problems of every point together); the unit of work of a sweep task."""
-    cfgs = [ctx.config().replace(**overlay(canonical(p), ctx.config())) for p in points]
-    solve_scenarios([Scenario(c, m, b) for c in cfgs for b in ctx.blocks for m in ctx.models], use_disk=False)
-    return [evaluate_point(p, ctx) for p in points]
+    (same-shape problems of every point together); the unit of work of a sweep task. A
+    record's ``seconds``: its share of the batched solve plus its own evaluation (s)."""
+    t0 = time.perf_counter()
+    points = [canonical(p) for p in points]
+    scenarios = [point_scenarios(p, ctx) for p in points]
+    solutions = solve_scenarios([sc for scs in scenarios for sc in scs], use_disk=False)
+    share = (time.perf_counter() - t0) / max(1, len(points))
+    n = len(ctx.blocks) * len(ctx.models)
+    return [_record(p, scs, solutions[i * n:(i + 1) * n], ctx, share)
+            for i, (p, scs) in enumerate(zip(points, scenarios))]
+
+
+def _record(point: dict, scenarios: list[Scenario], solutions: list, ctx: Context, seconds: float) -> dict:
+    """The record of a canonical point from its scenarios and their solutions (or the
+    ``RuntimeError`` of a solve that did not converge); ``seconds`` (s) spent on it so far."""
+    t0 = time.perf_counter()
+    rec = {"key": point_key(point), "point": point, "error": None}
+    failed = [f"{sc.internal_model} b{sc.block}: {s}" for sc, s in zip(scenarios, solutions)
+              if isinstance(s, RuntimeError)]
+    if failed:
+        rec.update(error="; ".join(failed), objective=FAILED, seconds=seconds + time.perf_counter() - t0)
+        return rec
+    hum = human(ctx.human_dir, ctx.participants)
+    blocks, facts = {}, []
+    for sc in scenarios:
+        full = sc.internal_model == "full"
+        mean = expected_rollout(sc)   # one simulation per scenario, for the row and the facts
+        row = evaluate_rollout(mean, human=hum.get(sc.block) if full else None)
+        facts.append(scenario_facts(mean, row))
+        if full:
+            blocks[str(sc.block)] = {"mean_nrmse": row.get("mean_nrmse"),
+                                     "by_participant": {p: float(np.mean(list(v.values())))
+                                                        for p, v in row.get("nrmse_by_participant", {}).items()}}
+    rec["blocks"] = blocks
+    rec["scenarios"] = facts
+    rec["claims"] = [{k: c[k] for k in ("block", "claim", "holds")}
+                     for c in claims({"scenarios": facts, "experiment": experiment(ctx.human_dir, ctx.participants)})]
+    rec["objective"] = objective_value(rec, ctx)
+    rec["seconds"] = seconds + time.perf_counter() - t0
+    return rec
 
 
 def fold_nrmse(rec: dict, participants=None) -> float:
