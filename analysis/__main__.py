@@ -28,8 +28,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from cupball_core.cli import parser
-from cupball_core.outputs import prepare_output_dir, write_text_atomic
+from cupball_core.cli import output_dir_or_none, parser
+from cupball_core.outputs import write_text_atomic
 from cupball_core.recording import RecordingError
 
 from . import figures
@@ -187,10 +187,8 @@ def staged(out: Path):
 
 def cmd_compare(args) -> int:
     created = not Path(args.out).exists()
-    try:
-        out = prepare_output_dir(args.out, args.force)
-    except (FileExistsError, NotADirectoryError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    out = output_dir_or_none(args.out, args.force)
+    if out is None:
         return 2
     try:
         summary, errors = run_compare(args.recordings, trial_paths(args.human), out, allow_partial=args.allow_partial)

@@ -1,6 +1,6 @@
 """Benchmark of the sweep: parameter points per second, serial and on a 2-worker LocalCluster.
 
-    .venv/bin/python bench/sweep.py [--points 32] [--chunk 8] [--workers 2]
+    .venv/bin/python bench/sweep.py [--points 32] [--chunk 4] [--workers 2]
 
 A point = 3 internal models x 2 blocks solved (gain cache in memory only), expected
 trajectories, Appendix A alignment, nRMSE against all 86 trials, claims. Target: >= 10
@@ -9,7 +9,7 @@ whole box (delays 3-12 steps, i.e. 19-55 states), and the same with the delay at
 5 steps (27 states); a solve's cost grows with the square of the state count. Each figure
 starts with an empty gain cache; the Dask figure includes sending the tasks but not starting
 the workers (their start-up, imports and first solve, is printed separately). Also prints the
-split of one chunk's time (solves vs the rest) from a serial run.
+split of 8 points' time (solves vs the rest) from a serial run.
 """
 import argparse
 import os
@@ -26,7 +26,7 @@ from cupball_core.problem import solve_scenarios
 from cupball_core.scenario import Scenario
 from cupball_experiments import openparams as op
 from cupball_experiments.objective import Context, evaluate_points, human
-from cupball_experiments.sweep import Store, dask_client, run_points
+from cupball_experiments.sweep import CHUNK, Store, dask_client, run_points
 
 
 def sample(n, delay=None):
@@ -47,7 +47,7 @@ def cold_cache():
     gain_cache._memory.clear()
 
 
-def rate(pts, ctx, client=None, chunk=8):
+def rate(pts, ctx, client=None, chunk=CHUNK):
     """Points per second of a sweep over pts, from an empty gain cache."""
     if client is not None:
         client.run(cold_cache)
@@ -61,7 +61,7 @@ def rate(pts, ctx, client=None, chunk=8):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--points", type=int, default=32)
-    ap.add_argument("--chunk", type=int, default=8)
+    ap.add_argument("--chunk", type=int, default=CHUNK)
     ap.add_argument("--workers", type=int, default=2)
     a = ap.parse_args()
     ctx = Context()
@@ -69,7 +69,7 @@ def main():
     print(f"{platform.python_version()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
     shipped = Config().sensing.delay_steps
     samples = {"whole box": sample(a.points), f"delay {shipped} steps": sample(a.points, shipped)}
-    c = samples["whole box"][:a.chunk]
+    c = samples["whole box"][:8]
     cfgs = [ctx.config().replace(**op.overlay(p)) for p in c]
     cold_cache()
     t0 = time.perf_counter()
@@ -77,7 +77,7 @@ def main():
     t1 = time.perf_counter()
     evaluate_points(c, ctx)
     t2 = time.perf_counter()
-    print(f"one chunk of {len(c)} points (whole box), serial: solves {(t1 - t0) / len(c):.3f} s per point, "
+    print(f"{len(c)} points (whole box), serial: solves {(t1 - t0) / len(c):.3f} s per point, "
           f"the rest {(t2 - t1) / len(c):.3f} s per point")
     serial = {name: rate(pts, ctx, chunk=a.chunk) for name, pts in samples.items()}
     t0 = time.perf_counter()

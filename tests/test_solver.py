@@ -293,9 +293,13 @@ def _undamped_oscillator(n_steps=2000, omega=8.8, dt=0.01):
 def test_cost_at_rounding_level_on_a_long_horizon_is_converged():
     """The reported bug: the cost settles within 3 iterations, then moves by ~1e-9 relative
     (rounding) against rel_tol; kalman_lqg.m's guard called that 'diverged' at 21. (rel_tol
-    1e-12 rather than 1e-10 so that a change that happens to fall below it is unlikely.)"""
-    sol = kalman_lqg(**_undamped_oscillator(), rel_tol=1e-12, max_iter=100)
-    assert sol.status == "converged" and sol.iterations <= 20, (sol.status, sol.iterations)
+    1e-12 rather than 1e-10 so that a change that happens to fall below it is unlikely; the
+    numpy passes' rounding shows the case, the compiled passes' rounding here happens to fall
+    below rel_tol at iteration 4 - both must end converged.)"""
+    for compiled in (False, True):
+        sol = kalman_lqg(**_undamped_oscillator(), rel_tol=1e-12, max_iter=100, compiled=compiled)
+        assert sol.status == "converged" and sol.iterations <= 20, (compiled, sol.status, sol.iterations)
+    sol = kalman_lqg(**_undamped_oscillator(), rel_tol=1e-12, max_iter=100, compiled=False)
     last = np.abs(np.diff(sol.cost[-5:])) / sol.cost[-1]
     assert 1e-12 < last.min() and last.max() < 1e-7    # stopped at rounding level
 

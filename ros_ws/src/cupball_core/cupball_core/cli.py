@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 
 from .config import Config, load_config
 from .model import INTERNAL_MODELS
+from .outputs import prepare_output_dir
 
 
 def parser(prog: str, doc: str | None) -> argparse.ArgumentParser:
@@ -84,6 +86,16 @@ def config_or_exit(ap: argparse.ArgumentParser, path: str | Path | None) -> Conf
     except ValueError as exc:
         ap.exit(2, f"error: {exc}\n")
     raise AssertionError("unreachable")  # pragma: no cover
+
+
+def output_dir_or_none(path: str | Path, force: bool) -> Path | None:
+    """``outputs.prepare_output_dir``; on a non-empty folder or a file in the way, None after
+    printing the error (naming the path) to stderr: the caller then exits with status 2."""
+    try:
+        return prepare_output_dir(path, force)
+    except (FileExistsError, NotADirectoryError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return None
 
 
 def blocks_or_exit(ap: argparse.ArgumentParser, cfg: Config, blocks: list[int] | None) -> list[int]:

@@ -5,15 +5,21 @@ unit rows e_j', ``kalman_lqg._selection``), there is no state-dependent observat
 (D = 0), and A's lower rows copy states one step on (``kalman_lqg._shift_rows``): A = [T; shift]
 with T the top m rows, not zero only in columns j0:j1, rows m.. copying states s.. and
 B[m:] = 0. The recursions are ``kalman_lqg``'s numpy passes (the same products, in the same
-forms) written as loops over the structure: products with A touch only T's columns, products
-with H are column picks, and no n x n x n product is formed. They equal the numpy passes to
-rounding (tested against a line-by-line transcription of kalman_lqg.m).
+forms) written as loops over that structure: products with A touch only T's non-zero
+columns, the shift rows are index offsets, products with H are column picks, and no
+n x n x n product is formed. Inner loops run along rows (contiguous, so they vectorise);
+products that would run along a column are formed transposed, as rows: in the forward pass
+the columns :m of W A' (``Nt``), in the backward pass Y = X A's columns j0:j1 as rows of
+T' X, which is exact only for symmetric X — true of Sx and Se (their recursions are symmetric;
+rounding keeps them symmetric to ~1e-16 relative, which is all the passes' equality to the
+numpy passes, 1e-12, needs). Tested against the numpy passes and a line-by-line transcription
+of kalman_lqg.m.
 
-Arrays are as ``kalman_lqg._prepare`` gives them; inner loops run along matrix rows. The
-forward pass returns False when H SiE H' + D0 D0' is not positive definite; the caller then
-solves the problem with the numpy passes (pinv), as kalman_lqg.m does. numba compiles on first use and caches the machine code beside this file
-(``cache=True``); ``fastmath`` allows reassociation and contraction only (no assumption that
-values are finite, so a diverging cost still shows as inf or NaN).
+Arrays are as ``kalman_lqg._prepare`` gives them. The forward pass returns False when
+H SiE H' + D0 D0' is not positive definite; the caller then solves the problem with the
+numpy passes (pinv), as kalman_lqg.m does. numba compiles on first use and caches the machine
+code beside this file (``cache=True``); ``fastmath`` allows reassociation and contraction only
+(no assumption that values are finite, so a diverging cost still shows as inf or NaN).
 """
 from __future__ import annotations
 
@@ -51,8 +57,7 @@ def forward_one(T, j0, j1, s, b, hs, L, D0D0, noise3, X1, S1, br0, br1, bblock, 
     D0 D0' is not positive definite at some step (K is then incomplete).
     """
     n, m, kk = S1.shape[0], T.shape[0], hs.shape[0]
-    r = n - m
-    Tt = T.T.copy()
+    r, nj = n - m, j1 - j0
     S0, S1x, S2 = S1.copy(), np.zeros((n, n)), np.outer(X1, X1)      # SiE, SiXE, SiX
     N0, N1, N2 = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
     W0, W1, W2 = np.empty((m, n)), np.empty((m, n)), np.empty((m, n))  # top rows of A S, (A-BL) S
@@ -60,6 +65,13 @@ def forward_one(T, j0, j1, s, b, hs, L, D0D0, noise3, X1, S1, br0, br1, bblock, 
     Gt, Kt, W1t = np.empty((kk, n)), np.empty((kk, n)), np.empty((kk, n))
     M, U = np.empty((kk, kk)), np.empty((kk, kk))
     E0, E1, E2 = noise3[0], noise3[1], noise3[2]
+    Et = np.empty((3, m, n))                                  # noise3[:, :, :m] transposed
+    for c in range(3):
+        for q in range(m):
+            for a in range(n):
+                Et[c, q, a] = noise3[c, a, q]
+    Wj = np.empty((3, nj, n))           # columns j of W = [A SiE, (A-BL) SiXE, (A-BL) SiX], transposed
+    Nt = np.empty((3, m, n))            # columns :m of the three updates, transposed
     for k in range(L.shape[0]):
         Lk, Kk = L[k], K[k]
         for a in range(kk):                                   # M = H SiE H' + D0 D0'
@@ -93,10 +105,26 @@ def forward_one(T, j0, j1, s, b, hs, L, D0D0, noise3, X1, S1, br0, br1, bblock, 
             for e in range(kk):
                 Gt[e, a] = r0[hs[e]]
                 W1t[e, a] = r1[hs[e]]
+            for jj in range(nj):
+                Wj[0, jj, a] = r0[j0 + jj]
+                Wj[1, jj, a] = r1[j0 + jj]
+                Wj[2, jj, a] = r2[j0 + jj]
             acc = 0.0
             for q in range(n):
                 acc += r2[q] * Lk[q]
             W2L[a] = acc
+        for q in range(m):                                    # columns :m: (.) A', (.)(A-BL)', as rows
+            for c in range(3):
+                Nt[c, q, :] = Et[c, q, :]
+            bq = b[q]
+            for a in range(n):
+                Nt[2, q, a] -= bq * W2L[a]
+            for jj in range(nj):
+                t = T[q, j0 + jj]
+                if t != 0.0:
+                    for c in range(3):
+                        for a in range(n):
+                            Nt[c, q, a] += t * Wj[c, jj, a]
         if not _cholesky(M, U):
             return False
         for row in range(n):                                  # K = G M^-1 (two triangular solves)
@@ -117,18 +145,10 @@ def forward_one(T, j0, j1, s, b, hs, L, D0D0, noise3, X1, S1, br0, br1, bblock, 
                 r0, r1, r2 = W0[a], W1[a], W2[a]
             else:
                 r0, r1, r2 = S0[s + a - m], S1x[s + a - m], S2[s + a - m]
-            w2l = W2L[a]
-            for q in range(m):                                # columns: (.) A', (.)(A-BL)'
-                N0[a, q] = E0[a, q]
-                N1[a, q] = E1[a, q]
-                N2[a, q] = E2[a, q] - w2l * b[q]
-            for jj in range(j0, j1):
-                w0, w1, w2 = r0[jj], r1[jj], r2[jj]
-                for q in range(m):
-                    t = Tt[jj, q]
-                    N0[a, q] += w0 * t
-                    N1[a, q] += w1 * t
-                    N2[a, q] += w2 * t
+            for q in range(m):
+                N0[a, q] = Nt[0, q, a]
+                N1[a, q] = Nt[1, q, a]
+                N2[a, q] = Nt[2, q, a]
             for q in range(r):
                 N0[a, m + q] = r0[s + q] + E0[a, m + q]
                 N1[a, m + q] = r1[s + q] + E1[a, m + q]
@@ -155,17 +175,24 @@ def forward_one(T, j0, j1, s, b, hs, L, D0D0, noise3, X1, S1, br0, br1, bblock, 
 
 
 @njit(cache=True, fastmath=_FASTMATH)
-def _times_a(X, T, Tt, j0, j1, s, Y):
-    """Y = X A for A = [T; rows copying states s..]."""
+def _times_a(X, T, j0, j1, s, Yj, Y):
+    """Y = X A for a symmetric X and A = [T; rows copying states s..]: Y's columns j0:j1 are
+    rows of T' X (formed as rows, Yj, then placed), the others copies of X's columns m.."""
     n, m = X.shape[0], T.shape[0]
+    for q in range(j0, j1):
+        yq = Yj[q - j0]
+        yq[:] = 0.0
+        for i in range(m):
+            t = T[i, q]
+            if t != 0.0:
+                xi = X[i]
+                for a in range(n):
+                    yq[a] += t * xi[a]
     for a in range(n):
         xa, ya = X[a], Y[a]
         ya[:] = 0.0
         for q in range(j0, j1):
-            acc = 0.0
-            for i in range(m):
-                acc += xa[i] * Tt[q, i]
-            ya[q] = acc
+            ya[q] = Yj[q - j0, a]
         for i in range(n - m):
             ya[s + i] += xa[m + i]
 
@@ -178,7 +205,7 @@ def backward_one(T, j0, j1, s, b, hs, K, cc, D0D0, E0C0, C0C0, Q, R1, X1, S1, L)
     ``forward_one``."""
     n, m, kk = Q.shape[1], T.shape[0], hs.shape[0]
     r = n - m
-    Tt = T.T.copy()
+    Yj = np.empty((j1 - j0, n))
     row_of = np.full(n, -1)                                   # H' picks: state -> channel
     for c in range(kk):
         row_of[hs[c]] = c
@@ -228,15 +255,15 @@ def backward_one(T, j0, j1, s, b, hs, K, cc, D0D0, E0C0, C0C0, Q, R1, X1, S1, L)
         for q in range(j0, j1):
             t = 0.0
             for i in range(m):
-                t += Tt[q, i] * SxB[i]
+                t += T[i, q] * SxB[i]
             At[q] = t
         for i in range(r):
             At[s + i] += SxB[m + i]
         for q in range(n):
             Lk[q] = At[q] / Mk                                # (R + ...)^-1 b' Sx A
         # Sx' = A' (Sx A) - A'Sx b L + Q[k];  Se' = A' V - H' K' V + A'Sx b L,  V = Se A - Se K H
-        _times_a(Sx, T, Tt, j0, j1, s, Y)
-        _times_a(Se, T, Tt, j0, j1, s, V)
+        _times_a(Sx, T, j0, j1, s, Yj, Y)                   # Sx, Se are symmetric
+        _times_a(Se, T, j0, j1, s, Yj, V)
         for a in range(n):
             for c in range(kk):
                 V[a, hs[c]] -= SeK[a, c]

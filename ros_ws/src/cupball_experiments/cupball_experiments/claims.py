@@ -164,8 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     import time
     from pathlib import Path
 
-    from cupball_core.cli import add_output, config_or_exit, parser
-    from cupball_core.outputs import prepare_output_dir
+    from cupball_core.cli import add_output, config_or_exit, output_dir_or_none, parser
 
     from . import openparams as op
     from .objective import Context
@@ -192,10 +191,8 @@ def main(argv: list[str] | None = None) -> int:
             ap.exit(2, f"error: --grid {name!r}: not an open parameter ({', '.join(op.NAMES)})\n")
     (xname, (xl, xh, n)), (yname, (yl, yh, _)) = specs.items()
     cfg = config_or_exit(ap, args.around)
-    try:
-        out = prepare_output_dir(args.out, args.force or args.resume)
-    except (FileExistsError, NotADirectoryError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    out = output_dir_or_none(args.out, args.force or args.resume)
+    if out is None:
         return 2
     center = op.shipped_point(cfg)
     pts = grid_points(center, xname, yname, n, {xname: (xl, xh), yname: (yl, yh)})

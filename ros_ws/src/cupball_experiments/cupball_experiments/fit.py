@@ -23,9 +23,8 @@ from pathlib import Path
 import yaml
 from scipy.optimize import differential_evolution
 
-from cupball_core.cli import add_config, add_output, config_or_exit, parser
+from cupball_core.cli import add_config, add_output, config_or_exit, output_dir_or_none, parser
 from cupball_core.config import nest
-from cupball_core.outputs import prepare_output_dir
 
 from . import openparams as op
 from .claims import claims_failing
@@ -110,10 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     add_output(ap)
     args = ap.parse_args(argv)
     cfg = config_or_exit(ap, args.config)
-    try:
-        out = prepare_output_dir(args.out, args.force or args.resume)
-    except (FileExistsError, NotADirectoryError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    out = output_dir_or_none(args.out, args.force or args.resume)
+    if out is None:
         return 2
     base = tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in cfg.to_flat().items())
     ctx = Context(base=base, human_dir=str(args.human),

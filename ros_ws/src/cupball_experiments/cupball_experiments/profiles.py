@@ -127,8 +127,7 @@ def shipped_values(cfg) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from cupball_core.cli import add_output, config_or_exit, parser
-    from cupball_core.outputs import prepare_output_dir
+    from cupball_core.cli import add_output, config_or_exit, output_dir_or_none, parser
 
     from . import openparams as op
     from .sweep import Progress, Store, add_sweep_options, dask_client
@@ -143,10 +142,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.points < 2:
         ap.exit(2, f"error: --points {args.points}: expected at least 2\n")
     cfg = config_or_exit(ap, args.around)
-    try:
-        out = prepare_output_dir(args.out, args.force or args.resume)
-    except (FileExistsError, NotADirectoryError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    out = output_dir_or_none(args.out, args.force or args.resume)
+    if out is None:
         return 2
     point = op.shipped_point(cfg)
     base = tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in cfg.to_flat().items())

@@ -110,9 +110,10 @@ class Progress:
                   file=self.out, flush=True)
 
 
-#: Points per task: their solves are batched together (kalman_lqg_batch), and the serial path
-#: uses the same chunks, so both give the same records.
-CHUNK = 8
+#: Points per task. A point's record does not depend on its chunk (cupball problems are solved
+#: one at a time, kalman_lqg_batch); smaller tasks balance the workers better, more tasks cost
+#: scheduling (bench/sweep.py, 64 points on 2 workers: 5.9 / 6.3 / 5.8 points/s at 8 / 4 / 2).
+CHUNK = 4
 
 
 def run_points(points: Iterable[dict], ctx: Context, store: Store, client=None,
