@@ -67,3 +67,10 @@ def write_atomic(path: str | Path, write: Callable[[object], None], binary: bool
 def write_text_atomic(path: str | Path, text: str) -> Path:
     """``write_atomic`` of a text."""
     return write_atomic(path, lambda fh: fh.write(text))
+
+
+def write_report(folder: str | Path, lines: list[str]) -> Path:
+    """``folder/report.md`` from markdown lines (atomically), and a line saying where it is."""
+    path = write_text_atomic(Path(folder) / "report.md", "\n".join(lines) + "\n")
+    print(f"report: {path}")
+    return path

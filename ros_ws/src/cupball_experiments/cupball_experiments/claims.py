@@ -165,6 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     from pathlib import Path
 
     from cupball_core.cli import add_output, config_or_exit, output_dir_or_none, parser
+    from cupball_core.outputs import write_report
 
     from . import openparams as op
     from .objective import Context
@@ -215,8 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     for k in sorted({k for r in recs for k in claim_flags(r)}):
         lines.append(f"| {k} | {sum(claim_flags(r).get(k, False) for r in recs) / len(recs):.0%} |")
     lines += ["", f"![claim map]({Path(fig).name})", ""]
-    (out / "report.md").write_text("\n".join(lines))
-    print(f"report: {out / 'report.md'}")
+    write_report(out, lines)
     return 0
 
 

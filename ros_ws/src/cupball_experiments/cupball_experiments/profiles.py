@@ -128,6 +128,7 @@ def shipped_values(cfg) -> dict[str, float]:
 
 def main(argv: list[str] | None = None) -> int:
     from cupball_core.cli import add_output, config_or_exit, output_dir_or_none, parser
+    from cupball_core.outputs import write_report
 
     from . import openparams as op
     from .sweep import Progress, Store, add_sweep_options, dask_client
@@ -189,8 +190,7 @@ def main(argv: list[str] | None = None) -> int:
                      f"{b['objective']:.3f} | {min(r['objective'] for r in rs):.3f}-{max(r['objective'] for r in rs):.3f} | "
                      f"{', '.join(held) or 'none'} |")
     lines += ["", f"![profiles]({Path(fig).name})", ""]
-    (out / "report.md").write_text("\n".join(lines))
-    print(f"report: {out / 'report.md'}")
+    write_report(out, lines)
     return 0
 
 

@@ -8,6 +8,7 @@ import numpy as np
 
 from analysis.align import VARIABLES, align_states
 from analysis.population import participant_errors
+from cupball_core.outputs import write_report
 from cupball_core.scenario import Scenario
 
 from . import openparams as op
@@ -128,6 +129,5 @@ def write_outputs(result: dict, out: Path, ctx: Context, store, args, cfg, secon
               f"{c['objective']:.3f} % ({c['objective'] - summ['best']['objective']:+.3f} points against the best), "
               f"failing {', '.join(fails)}; {facts}; point {c['point']}.", ""]
     L += [f"![claim map]({f})" for f in figs]
-    (out / "report.md").write_text("\n".join(L) + "\n")
-    print(f"report: {out / 'report.md'}")
+    write_report(out, L)
     return 0
