@@ -60,3 +60,20 @@ def test_compiled_passes_equal_numpy_passes_on_cupball_problems(model):
         c = cfg.replace(**{"sensing.delay_steps": delay})
         p = scenario_problem(Scenario(c, model, 4), chain=chain).arrays()
         _assert_equal([kalman_lqg(**p, rel_tol=1e-10)], [kalman_lqg(**p, rel_tol=1e-10, compiled=False)])
+
+
+def test_compiled_passes_equal_numpy_passes_where_the_recursion_is_sensitive():
+    """A point of the fit's box (no-impedance model, hold weights 10^5.4 x the shipped ones):
+    here rounding that breaks the symmetry of the backward pass's Se grows until the iteration
+    diverges (a kernel version that did not re-symmetrise Se and Sx each step was off by 5e-4
+    from the first iteration and never converged); the numpy passes converge in 8."""
+    from cupball_experiments import openparams as op
+    point = {"log10_hold_scale": 5.38, "log10_ratio_xdot": 0.41, "log10_ratio_phi": 0.34,
+             "log10_ratio_phidot": -0.55, "delay_steps": 5, "log10_sensory_scale": -0.86,
+             "log10_motor_scale": -0.45, "log10_estimation_scale": 0.63}
+    cfg = load_config().replace(**op.overlay(point))
+    p = scenario_problem(Scenario(cfg, "no_impedance", 3)).arrays()
+    numpy = kalman_lqg(**p, rel_tol=1e-10, compiled=False)
+    assert numpy.converged
+    _assert_equal([kalman_lqg(**p, rel_tol=1e-10)], [numpy])
+

@@ -25,8 +25,8 @@ if TYPE_CHECKING:  # the problem type is only named here; problem.py imports thi
     from .problem import LQGProblem
 
 #: Part of every key: gains of another solver version are not served (2: compiled passes,
-#: equal to version 1's numpy passes to rounding).
-SOLVER_VERSION = "kalman_lqg-py-2"
+#: equal to version 1's numpy passes to rounding; 3: the kernels' sums in another order).
+SOLVER_VERSION = "kalman_lqg-py-3"
 MEMORY_ENTRIES = 256
 _memory: dict[str, LQGSolution] = {}  # insertion order = recency (least recent first)
 

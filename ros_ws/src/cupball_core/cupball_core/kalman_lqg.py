@@ -348,8 +348,9 @@ def _expected_trajectory(A, B, L, X1) -> np.ndarray:
     """Xa (N, n): the mean state under u = -L x (no noise), from X1."""
     Xa = np.zeros((L.shape[0] + 1, A.shape[0]))
     Xa[0] = X1
-    for k in range(L.shape[0]):
-        Xa[k + 1] = (A - B @ L[k]) @ Xa[k]
+    for k in range(L.shape[0]):                  # A x - B (L x): products with vectors only
+        x = Xa[k]
+        Xa[k + 1] = _dot(A, x) - _dot(B, _dot(L[k], x))
     return Xa
 
 
