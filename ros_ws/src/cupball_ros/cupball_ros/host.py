@@ -98,6 +98,9 @@ def host(node_classes, args=None, link_timeout_s: float = LINK_TIMEOUT_S) -> NoR
             pubs, subs = node.link_endpoints()
             wait_for_links(node, executor, pubs, subs, timeout_s=link_timeout_s,
                            should_stop=lambda: stopped[0])
+        for node in nodes:  # what came during the wait is handled only now (LoopNode)
+            if hasattr(node, "mark_linked"):
+                node.mark_linked()
         for node in nodes:
             if hasattr(node, "start"):
                 node.start()

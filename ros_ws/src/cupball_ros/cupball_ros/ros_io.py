@@ -180,24 +180,51 @@ class LoopNode(Node):
     user's ``ros2 topic pub``) sets ``error`` naming it, and the host ends the run: a message
     from it may already have been taken, so the run fails rather than mix silently. The check
     costs nothing per message.
+
+    Messages that arrive before the host has found every peer of the node (``linked``, set
+    after ``wait_for_links``) are held and handed to their callbacks, in order, once it has:
+    the link wait spins the executor, and a node that reacted to them would publish before its
+    writers had matched the recorder (README, "Known upstream issues").
     """
 
     def __init__(self, name: str, **kwargs) -> None:
         super().__init__(name, **kwargs)
         self.listener = None  # called whenever done or error changes (set by the host)
         self._done, self._error = False, None
+        self._linked, self._held = False, []  # messages taken before the node was linked
         self.spec = declare_run_parameters(self)
 
     def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
-        """``Node.create_subscription``; on a run topic it also refuses foreign publishers."""
+        """``Node.create_subscription``; on a run topic it also refuses foreign publishers.
+        Messages taken before the node is ``linked`` are held until it is."""
         if topic in RUN_TOPICS and "event_callbacks" not in kwargs:
             kwargs["event_callbacks"] = SubscriptionEventCallbacks(matched=self._on_matched(topic))
-            inner = callback
+            checked = callback
 
             def callback(msg) -> None:  # nothing more is taken once the run has failed
                 if not self._error:
-                    inner(msg)
-        return super().create_subscription(msg_type, topic, callback, qos_profile, **kwargs)
+                    checked(msg)
+        inner = callback
+
+        def held(msg) -> None:
+            if self._linked:
+                inner(msg)
+            else:
+                self._held.append((inner, msg))
+        return super().create_subscription(msg_type, topic, held, qos_profile, **kwargs)
+
+    @property
+    def linked(self) -> bool:
+        """True once the host has found every peer of this node (``link_endpoints``)."""
+        return self._linked
+
+    def mark_linked(self) -> None:
+        """Called by the host once ``wait_for_links`` has returned: hand the held messages to
+        their callbacks, in the order they came, and every later one at once."""
+        self._linked = True
+        held, self._held = self._held, []
+        for callback, msg in held:
+            callback(msg)
 
     def _on_matched(self, topic: str):
         def callback(info) -> None:
