@@ -20,10 +20,11 @@ from pathlib import Path
 
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Empty
 
 from cupball_core import __version__ as VERSION
 from cupball_core.recording import RecordingWriter, stamp_ns
-from cupball_core.topics import CLOCK_TOPIC, COMMAND_TOPIC, LOOP_TOPICS
+from cupball_core.topics import CLOCK_TOPIC, COMMAND_TOPIC, LOOP_TOPICS, READY_TOPIC
 from cupball_ros.host import main_for, say
 from cupball_ros.ros_io import LOCKSTEP_QOS, LoopNode, declare
 
@@ -71,9 +72,18 @@ class RecorderNode(LoopNode):
         self.newest = {t: -1 for t in TOPIC_TYPES}  # newest stamp received per topic, ns
         self.subs = [self.create_subscription(Clock if t == CLOCK_TOPIC else JointState, t,
                                               self._on(t), LOCKSTEP_QOS, raw=True) for t in TOPIC_TYPES]
+        self.pub_ready = self.create_publisher(Empty, READY_TOPIC, LOCKSTEP_QOS)
 
     def link_endpoints(self):
         return [], self.subs
+
+    def start(self) -> None:
+        """Every subscription has matched its writer (the host's link wait): tell the clock
+        driver, which sends step 0 only then. A writer's own link wait sees only its side of
+        the match; the recorder, the last process up, can discover a writer's participant
+        0.2-1.7 s after that writer discovered it (measured on a loaded 2-core machine), and
+        whatever that writer sent meanwhile reaches the recorder only once it has matched."""
+        self.pub_ready.publish(Empty())
 
     def _on(self, topic: str):
         def callback(data: bytes) -> None:

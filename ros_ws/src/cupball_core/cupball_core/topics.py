@@ -27,6 +27,9 @@ OBSERVATION_TOPIC = f"{NAMESPACE}/sensor/observation"
 ESTIMATE_TOPIC = f"{NAMESPACE}/estimator/estimate"
 COMMAND_TOPIC = f"{NAMESPACE}/controller/command"
 LOOP_TOPICS = (STATE_TOPIC, OBSERVATION_TOPIC, ESTIMATE_TOPIC, COMMAND_TOPIC)
+#: Published once (latched, ``std_msgs/msg/Empty``) by the recorder when each of its
+#: subscriptions has matched its writer; the clock driver sends step 0 only after it.
+READY_TOPIC = f"{NAMESPACE}/recorder/ready"
 #: Written by the recorder into the recording only (nobody publishes it): the run information
 #: as JSON in a ``std_msgs/msg/String``, at the start and again at the end. Being a topic, it
 #: survives conversions (rosbags-convert, ros2 bag convert) that drop metadata records.
