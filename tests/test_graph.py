@@ -134,6 +134,91 @@ def test_killed_node_fails_fast_and_keeps_partial_recording(tmp_path, config):
     np.testing.assert_array_equal(rec.x, ref.x[:, :rec.x.shape[1]])  # what is there is right
 
 
+@pytest.fixture
+def ros_context():
+    """An rclpy context on a ROS domain of its own (loopback discovery: conftest)."""
+    import rclpy
+
+    from cupball_bringup.launch import DomainLease
+
+    lease = DomainLease()
+    ctx = rclpy.Context()
+    rclpy.init(args=[], context=ctx, domain_id=lease.domain_id)
+    try:
+        yield ctx
+    finally:
+        rclpy.shutdown(context=ctx)
+        lease.release()
+
+
+def _spin_until(executor, done, timeout_s=10.0):
+    deadline = time.monotonic() + timeout_s
+    while not done() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    return done()
+
+
+def test_a_loop_node_handles_nothing_before_it_is_linked(ros_context):
+    """The start-up link wait spins the executor: messages that come meanwhile are held and
+    handed over, in order, once the node is linked, so no node publishes before its writers
+    have matched the recorder (a plant whose link wait never ended published every state)."""
+    import rclpy
+    from builtin_interfaces.msg import Time
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+
+    from cupball_ros.ros_io import CLOCK_TOPIC, LOCKSTEP_QOS, LoopNode
+
+    node = LoopNode("holder", context=ros_context)
+    got = []
+    node.create_subscription(Clock, CLOCK_TOPIC, lambda m: got.append(m.clock.sec), LOCKSTEP_QOS)
+    talker = rclpy.create_node("talker", context=ros_context)
+    pub = talker.create_publisher(Clock, CLOCK_TOPIC, LOCKSTEP_QOS)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    executor.add_node(talker)
+    assert _spin_until(executor, lambda: pub.get_subscription_count() == 1)
+    for sec in (1, 2, 3):
+        pub.publish(Clock(clock=Time(sec=sec)))
+    assert _spin_until(executor, lambda: len(node._held) == 3)
+    assert got == [] and not node.linked
+    node.mark_linked()
+    assert got == [1, 2, 3]
+    pub.publish(Clock(clock=Time(sec=4)))
+    assert _spin_until(executor, lambda: len(got) == 4) and got == [1, 2, 3, 4]
+
+
+def test_the_clock_sends_step_0_only_once_the_recorder_is_ready(ros_context):
+    """The recorder, the last process up, can find a writer's participant seconds after the
+    writer found it; the clock driver therefore waits for the recorder's word that each of its
+    subscriptions has matched its writer (/cupball/recorder/ready) before it sends step 0."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Empty
+
+    from cupball_bringup.clock_node import ClockNode
+    from cupball_core.topics import READY_TOPIC
+    from cupball_ros.ros_io import CLOCK_TOPIC, LOCKSTEP_QOS
+
+    clock = ClockNode(context=ros_context)
+    peer = rclpy.create_node("peer", context=ros_context)
+    steps = []
+    peer.create_subscription(Clock, CLOCK_TOPIC, lambda m: steps.append(m.clock.sec), LOCKSTEP_QOS)
+    ready = peer.create_publisher(Empty, READY_TOPIC, LOCKSTEP_QOS)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(clock)
+    executor.add_node(peer)
+    assert _spin_until(executor, lambda: clock.pub.get_subscription_count() == 1
+                       and ready.get_subscription_count() == 1)
+    clock.mark_linked()
+    clock.start()
+    _spin_until(executor, lambda: bool(steps), timeout_s=1.0)
+    assert steps == [] and clock.k == -1          # linked and started, but no word yet
+    ready.publish(Empty())
+    assert _spin_until(executor, lambda: bool(steps)) and steps == [0] and clock.k == 0
+
+
 def test_parallel_runs_do_not_disturb_each_other(tmp_path, config):
     results, errors = {}, []
 
