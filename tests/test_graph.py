@@ -1,4 +1,5 @@
 """Integration tests on the topic graph (multi-process and single-process layouts)."""
+import atexit
 import os
 import re
 import signal
@@ -141,14 +142,18 @@ def ros_context():
 
     from cupball_bringup.launch import DomainLease
 
+    # The lease is held until this process exits: rclpy.shutdown leaves the context's DDS
+    # participant (and its endpoints) alive, and a graph run that leased the same domain
+    # afterwards saw this test's /clock publisher as a foreign one. Destroying the participant
+    # is what can livelock (README, "Known upstream issues").
     lease = DomainLease()
+    atexit.register(lease.release)
     ctx = rclpy.Context()
     rclpy.init(args=[], context=ctx, domain_id=lease.domain_id)
     try:
         yield ctx
     finally:
         rclpy.shutdown(context=ctx)
-        lease.release()
 
 
 def _spin_until(executor, done, timeout_s=10.0):
