@@ -1,4 +1,5 @@
 """Batch simulator: Monte Carlo against the solver, coordinates, seeding, gain cache."""
+import dataclasses
 import os
 import subprocess
 import sys
@@ -104,6 +105,13 @@ def test_gain_cache_reuses_and_keys_on_inputs(config, tmp_path, monkeypatch):
     k2 = gain_cache.problem_key(scenario_problem(other), 1e-10, 500)
     assert k1 != k2 and k1 == gain_cache.problem_key(scenario_problem(sc), 1e-10, 500)
     assert gain_cache.problem_key(scenario_problem(sc), 1e-11, 500) != k1
+    # Q is hashed by its non-zero layers and their indices: the same layers one step earlier,
+    # or one value changed, are other problems.
+    problem = scenario_problem(sc)
+    Q = problem.Q.copy()
+    Q[-1, 0, 0] *= 1.5
+    for changed in (np.roll(problem.Q, -1, axis=0), Q):
+        assert dataclasses.replace(problem, Q=changed).digest != problem.digest
 
 
 @pytest.mark.parametrize("model", ["full", "no_impedance"])

@@ -435,6 +435,7 @@ def solve_prepared(pr: dict, rel_tol: float, max_iter: int, t0: float, passes) -
             break
     else:
         status = "max_iter"
-    Xa = _expected_trajectory(pr["A"], pr["B"], L, pr["X1"])
+    Xa = (passes.expected_trajectory(L) if passes is not None
+          else _expected_trajectory(pr["A"], pr["B"], L, pr["X1"]))
     return LQGSolution(L=L, K=K, cost=np.asarray(costs), Xa=Xa, iterations=len(costs),
                        status=status, seconds=time.perf_counter() - t0)

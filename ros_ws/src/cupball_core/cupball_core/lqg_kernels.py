@@ -362,6 +362,26 @@ def backward_one(T, j0, j1, s, b, hs, K, cc, D0D0, trace_at, trace, Q_at, Q, Q_f
 
 
 
+@njit(cache=True, fastmath=_FASTMATH)
+def expected_one(T, j0, j1, s, b, L, X1, Xa):
+    """The mean state under u = -L x without noise, Xa (N, n) written in place from X1:
+    Xa[k+1] = A Xa[k] - B (L[k] Xa[k]), A = [T; rows copying states s..], B = [b; 0]."""
+    n, m = X1.shape[0], T.shape[0]
+    Xa[0] = X1
+    for k in range(L.shape[0]):
+        x, y, lk = Xa[k], Xa[k + 1], L[k]
+        u = 0.0
+        for q in range(n):
+            u += lk[q] * x[q]
+        for i in range(m):
+            t = 0.0
+            for q in range(j0, j1):
+                t += T[i, q] * x[q]
+            y[i] = t - b[i] * u
+        for i in range(n - m):
+            y[m + i] = x[s + i]
+
+
 def nonzeros(stack: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The non-zero entries of a (layers, n, n) stack in C order: their indices (nnz, 3)
     [layer, row, column] and values (nnz,), how the kernels take noise and cost terms."""
@@ -390,6 +410,12 @@ class CompiledPasses:
         self.trace = nonzeros(np.stack([pr["C0C0"], pr["E0E0"] + pr["C0C0"]]))
         self.Q = nonzeros(pr["Q"])
         self.Q_from = np.searchsorted(self.Q[0][:, 0], np.arange(pr["Q"].shape[0] + 1))
+
+    def expected_trajectory(self, L: np.ndarray) -> np.ndarray:
+        """Xa (N, n): the mean state under u = -L x (no noise), for L (N-1, 1, n)."""
+        Xa = np.empty((L.shape[0] + 1, self.T.shape[1]))
+        expected_one(self.T, self.j.start, self.j.stop, self.s, self.b, L[:, 0], self.pr["X1"], Xa)
+        return Xa
 
     def iteration(self, L: np.ndarray, K: np.ndarray) -> float | None:
         """Forward pass (K from L), then backward pass (L from K), both in place on L

@@ -41,11 +41,16 @@ class LQGProblem:
     @cached_property
     def digest(self) -> str:
         """SHA-256 of every array (name, shape, dtype and bytes), the part of the gain cache's key
-        that costs: hashed once per problem (a problem's arrays are never changed)."""
+        that costs: hashed once per problem (a problem's arrays are never changed). Of Q, zero
+        before the hold, the indices of its non-zero layers and those layers are hashed."""
         h = hashlib.sha256()
         for name, arr in sorted(self.arrays().items()):
             arr = np.ascontiguousarray(arr)
             h.update(f"|{name}{arr.shape}{arr.dtype}".encode())
+            if name == "Q":
+                layers = np.flatnonzero(arr.reshape(len(arr), -1).any(axis=1))
+                h.update(layers.astype(np.int64))
+                arr = np.ascontiguousarray(arr[layers])
             h.update(arr)  # the buffer itself, no copy
         return h.hexdigest()
 
