@@ -75,6 +75,9 @@ def test_echo_prints_decoded_messages_of_a_running_graph(tmp_path):
     try:
         stdout, stderr = echo.communicate(timeout=60)
     finally:
+        if echo.poll() is None:                              # a failure here must not leave it
+            echo.kill()                                      # running into later tests
+            echo.communicate()
         t.join()
     assert echo.returncode == 0, stderr[-2000:]
     assert out["r"].domain_id == domain
