@@ -13,8 +13,10 @@ products that would run along a column are formed transposed, as rows: in the fo
 the columns :m of W A' (``Nt``) and the filter gains (both triangular solves on all rows at
 once), in the backward pass A' X A by its non-zero blocks (``_add_congruence``). Where a
 symmetric matrix's column is needed its row is read — SiE and SiX in the forward pass, Sx
-and Se in the backward one. Their recursions are symmetric and rounding keeps them so to
-~1e-16 relative, which is all the passes' equality to the numpy passes (1e-12) needs.
+and Se in the backward one. Their recursions are symmetric, but rounding breaks that by
+~1e-16 and in the backward pass the asymmetry can grow until the iteration diverges (seen at
+high hold weights), so Sx and Se are re-symmetrised every step (``_symmetrise``); then the
+passes equal the numpy passes to 1e-12.
 Tested against the numpy passes and a line-by-line transcription of kalman_lqg.m.
 
 Arrays are as ``kalman_lqg._prepare`` gives them. The forward pass returns False when
