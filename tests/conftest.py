@@ -3,8 +3,11 @@ import os
 
 import pytest
 
-# Network rule: every test that may start nodes keeps DDS discovery on loopback.
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+from cupball_ros.dds import MIDDLEWARE
+
+# Network rule: every test that may start nodes keeps DDS discovery on loopback; participants
+# created in this process get the run's Fast DDS profile too (cupball_ros.dds).
+os.environ.update(MIDDLEWARE)
 
 
 @pytest.fixture(autouse=True, scope="session")

@@ -336,26 +336,63 @@ def _alive(pid):
     return state != "Z"
 
 
-def test_stale_segment_rule(tmp_path):
-    """A segment goes when its lock file can be locked and is older than min_age_s; a locked
-    (live) one and a young one stay."""
+def test_stale_shared_memory_rule(tmp_path):
+    """A segment or port goes (with its lock file, and a port's semaphore) when its lock file
+    can be locked and is older than min_age_s; a locked (live) one, a young one and a file
+    without a lock stay."""
     import fcntl
 
-    from cupball_ros.shm import remove_stale_segments
+    from cupball_ros.shm import remove_stale_files
 
-    names = {"live": "fastrtps_0123456789abcdef", "dead": "fastrtps_fedcba9876543210",
-             "young": "fastrtps_00000000ffffffff"}
-    for name in names.values():
+    segments = {"live": "fastrtps_0123456789abcdef", "dead": "fastrtps_fedcba9876543210",
+                "young": "fastrtps_00000000ffffffff"}
+    ports = {"live": ("fastrtps_port7411", "_el"), "dead": ("fastrtps_port7413", "_el"),
+             "dead shared": ("fastrtps_port7415", "_sl"), "young": ("fastrtps_port7417", "_el")}
+    for name in segments.values():
         (tmp_path / name).write_bytes(b"\0" * 64)
         (tmp_path / f"{name}_el").touch()
+    for name, lock in ports.values():
+        (tmp_path / name).write_bytes(b"\0" * 64)
+        (tmp_path / f"{name}{lock}").touch()
+        (tmp_path / f"sem.{name}_mutex").touch()
+    (tmp_path / "fastrtps_port7419").touch()       # a port nobody listens on yet: not ours to judge
     old = time.time() - 60
-    for key in ("live", "dead"):
-        os.utime(tmp_path / f"{names[key]}_el", (old, old))
-    with open(tmp_path / f"{names['live']}_el", "rb") as held:
-        fcntl.flock(held, fcntl.LOCK_EX)           # the owner is alive
-        assert remove_stale_segments(tmp_path, min_age_s=10.0) == 1
+    for lock in [f"{segments[k]}_el" for k in ("live", "dead")] + [
+            "".join(ports[k]) for k in ("live", "dead", "dead shared")]:
+        os.utime(tmp_path / lock, (old, old))
+    with open(tmp_path / f"{segments['live']}_el", "rb") as seg, open(tmp_path / "".join(ports["live"]), "rb") as port:
+        fcntl.flock(seg, fcntl.LOCK_EX)            # the owners are alive
+        fcntl.flock(port, fcntl.LOCK_SH)
+        assert remove_stale_files(tmp_path, min_age_s=10.0) == 3
     left = sorted(p.name for p in tmp_path.iterdir())
-    assert left == sorted([names["live"], f"{names['live']}_el", names["young"], f"{names['young']}_el"])
+    kept = [segments["live"], f"{segments['live']}_el", segments["young"], f"{segments['young']}_el",
+            "fastrtps_port7419"]
+    for key in ("live", "young"):
+        name, lock = ports[key]
+        kept += [name, name + lock, f"sem.{name}_mutex"]
+    assert left == sorted(kept)
+
+
+def test_nodes_and_joining_tools_share_the_middleware_settings(monkeypatch):
+    """The launcher's node environment and ``join_domain`` (the echo's) carry the same
+    settings: the domain, loopback discovery, the cupball Fast DDS profile."""
+    import xml.etree.ElementTree as ET
+
+    from cupball_bringup.launch import ros_environment
+    from cupball_ros import dds
+
+    env = ros_environment(7)
+    assert {k: env[k] for k in dds.domain_environment(7)} == dds.domain_environment(7)
+    assert dds.domain_environment(7)["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(dds.PROFILE)
+    ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    participant = ET.parse(dds.PROFILE).getroot().find("f:participant", ns)
+    assert participant.get("is_default_profile") == "true"
+    for name in dds.domain_environment(9):
+        monkeypatch.setenv(name, "unset")          # restored after the test
+    monkeypatch.setenv("ROS_LOCALHOST_ONLY", "1")
+    dds.join_domain(9)
+    assert {k: os.environ[k] for k in dds.domain_environment(9)} == dds.domain_environment(9)
+    assert "ROS_LOCALHOST_ONLY" not in os.environ
 
 
 @pytest.mark.parametrize("layout", ["multi", "single"])

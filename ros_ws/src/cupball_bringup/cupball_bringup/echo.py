@@ -2,20 +2,21 @@
 
     python -m cupball_bringup.echo --domain N TOPIC [--count K]
 
-N is the ``ROS_DOMAIN_ID`` the launcher prints when a run starts. Discovery stays on this
-machine (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``). Loop topics print the step, the stamp
+N is the ``ROS_DOMAIN_ID`` the launcher prints when a run starts. The echo joins with the
+run's own middleware settings (``cupball_ros.dds.join_domain``: discovery on this machine, the
+cupball Fast DDS profile). Loop topics print the step, the stamp
 and the values as runs x states with their names; ``/clock`` prints the time. The lockstep
 QoS (reliable, transient local) means a late subscriber still gets the steps so far.
 """
 from __future__ import annotations
 
-import os
 import sys
 
 import numpy as np
 
 from cupball_core.cli import parser
 from cupball_core.topics import CLOCK_TOPIC, LOOP_TOPICS, split_batch
+from cupball_ros.dds import join_domain
 
 
 def format_message(topic: str, msg) -> str:
@@ -34,9 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--domain", type=int, required=True, help="ROS_DOMAIN_ID of the run")
     ap.add_argument("--count", type=int, default=0, help="stop after this many messages (0: until Ctrl-C)")
     args = ap.parse_args(argv)
-    os.environ["ROS_DOMAIN_ID"] = str(args.domain)        # read by the middleware at init
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ.pop("ROS_LOCALHOST_ONLY", None)
+    join_domain(args.domain)        # the run's settings, read by the middleware at init
 
     import rclpy
     from rosgraph_msgs.msg import Clock

@@ -43,7 +43,8 @@ from cupball_core.outputs import prepare_output_dir
 from cupball_core.problem import solve_scenario
 from cupball_core.scenario import Scenario
 from cupball_ros.host import HEARTBEAT_ENV, LAUNCHER_PID_ENV, LINK_TIMEOUT_S
-from cupball_ros.shm import PROFILE, remove_stale_segments
+from cupball_ros.dds import domain_environment
+from cupball_ros.shm import remove_stale_files
 
 from .parameters import check_parameters, ros_arg_parameters
 
@@ -130,12 +131,11 @@ class DomainLease:
 
 
 def ros_environment(domain_id: int, heartbeat_s: float = 0.5) -> dict[str, str]:
-    """Environment of every node process: own domain, localhost discovery, quick announcements,
+    """Environment of every node process: the run domain's settings (``dds.domain_environment``),
     the launcher's PID and the heartbeat period (s)."""
     env = dict(os.environ)
-    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               FASTRTPS_DEFAULT_PROFILES_FILE=str(PROFILE), RMW_IMPLEMENTATION="rmw_fastrtps_cpp",
-               **{LAUNCHER_PID_ENV: str(os.getpid()), HEARTBEAT_ENV: f"{heartbeat_s:.6g}"})
+    env.update(domain_environment(domain_id), **{LAUNCHER_PID_ENV: str(os.getpid()),
+                                                 HEARTBEAT_ENV: f"{heartbeat_s:.6g}"})
     env.setdefault("ROS_LOG_DIR", str(Path(tempfile.gettempdir()) / "cupball-ros-log"))
     env.pop("ROS_LOCALHOST_ONLY", None)
     return env
@@ -260,7 +260,7 @@ def run_graph(out: str | Path, internal_model: str = "full", block: int = 3, run
             if p.stdout:
                 p.stdout.close()
         lease.release()
-        remove_stale_segments()
+        remove_stale_files()
     if failure:
         failure = "; ".join([failure, *(f"{name}: {c}" for name in hear_out if (c := _complaints(logs[name])))])
         raise GraphError(f"{failure} (run {run_id}, ROS_DOMAIN_ID {lease.domain_id}); partial "

@@ -10,6 +10,9 @@ In your ``conftest.py``: ``pytest_plugins = ["cupball_bringup.testing"]``; then:
 folder of pytest's ``tmp_path_factory`` (one per call, kept with pytest's usual retention),
 on its own ROS domain with localhost discovery, and returns the ``Recording`` it wrote
 (``allow_partial=False``: an incomplete run is an error). ``out=`` overrides the folder.
+A subscriber of your own that watches the run from the test process gets the run's middleware
+settings (``cupball_ros.dds.MIDDLEWARE``, set by the fixture) and joins with
+``rclpy.init(domain_id=...)``, the domain ``run_graph``'s ``announce`` callback is given.
 """
 from __future__ import annotations
 
@@ -19,11 +22,13 @@ import pytest
 
 from .launch import run_graph
 from cupball_core.recording import read_recording
+from cupball_ros.dds import MIDDLEWARE
 
 
 @pytest.fixture
 def cupball_graph(tmp_path_factory, monkeypatch):
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    for name, value in MIDDLEWARE.items():       # discovery on loopback, the run's profile
+        monkeypatch.setenv(name, value)
     counter = itertools.count()
 
     def run(**kwargs):

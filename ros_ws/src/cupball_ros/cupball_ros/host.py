@@ -29,7 +29,7 @@ from .ros_io import make_executor, wait_for_links
 
 
 # A finished process keeps its readers alive this long, a few writer heartbeats (50 ms,
-# cupball_bringup/fastdds_profile.xml), so they acknowledge the last messages they received;
+# cupball_ros/fastdds_profile.xml), so they acknowledge the last messages they received;
 # otherwise a peer waiting for those acknowledgements (``LoopNode.flush``) waits for nothing.
 ACK_LINGER_S = 0.2
 # How long a node waits for its peers at start-up before it fails, naming the missing topics.
@@ -174,7 +174,7 @@ def _leave(code: int) -> NoReturn:
     Fast DDS 2.14 the main thread spins in ``DomainParticipant::set_listener`` holding the mutex
     the discovery thread waits for (README, "Known upstream issues"). By now everything that
     matters is done: subscribers have acknowledged this node's messages and files are closed.
-    The kernel reclaims the rest; the launcher removes the shared-memory segments the
+    The kernel reclaims the rest; the launcher removes the shared-memory segments and ports the
     participant leaves in /dev/shm.
     """
     for stream in (sys.stdout, sys.stderr):
