@@ -232,10 +232,11 @@ class LoopNode(Node):
                 self.error = self._name_foreign(topic, info.total_count)
         return callback
 
-    def _name_foreign(self, topic: str, matched: int, wait_s: float = 0.5) -> str:
+    def _name_foreign(self, topic: str, matched: int, wait_s: float = 2.0) -> str:
         """The error naming the foreign publisher. Its node name reaches the ROS graph (updated
-        by rmw's own thread) a little after its endpoint: wait up to ``wait_s`` for it; the
-        node takes no message meanwhile."""
+        by rmw's own thread) a little after its endpoint: wait up to ``wait_s`` for it (0.5 s
+        was once too short in a full test suite); the node takes no message meanwhile, and the
+        run stops anyway."""
         deadline = time.monotonic() + wait_s
         text, named = foreign_publishers(self, topic, matched)
         while not named and time.monotonic() < deadline:
