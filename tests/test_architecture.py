@@ -145,3 +145,17 @@ def test_one_version_everywhere():
         found[f"{pkg}/package.xml"] = re.search(r"<version>(.+)</version>", (SRC / pkg / "package.xml").read_text())[1]
         found[f"{pkg}/setup.py"] = re.search(r'version="(.+)"', (SRC / pkg / "setup.py").read_text())[1]
     assert {k: v for k, v in found.items() if v != __version__} == {}
+
+
+def test_a_node_process_starts_without_scipy_numba_or_matplotlib():
+    """What a node process imports before its node exists (``cupball_ros.host`` and the node
+    classes the launcher starts): no scipy, numba or matplotlib. Their imports cost 0.2-0.7 s
+    of CPU each here, and a run starts six node processes at once on two cores."""
+    from cupball_bringup.launch import CONTROLLER_NODES, NODES, POLICY_NODE
+
+    modules = ["cupball_ros.host", *(v.split(":")[0] for v in [*NODES.values(), *CONTROLLER_NODES.values(), POLICY_NODE])]
+    code = (f"import sys\nfor m in {modules!r}:\n    __import__(m)\n"
+            "print(sorted(m for m in ('scipy', 'numba', 'matplotlib') if m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "[]"

@@ -21,7 +21,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg.lapack import dposv
 
 
 @dataclass(frozen=True)
@@ -112,6 +111,8 @@ def _validate(A, B, H, Q, R, X1, S1):
 def _solve_right(M: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """rhs @ pinv(M) for a symmetric M: Cholesky solve (LAPACK dposv, called directly since
     numpy's solve wrapper costs more than the solve) where M is positive definite, else pinv."""
+    from scipy.linalg.lapack import dposv   # here: importing scipy costs a node process 0.2 s
+
     _, X, info = dposv(M, rhs.T)
     if info == 0:
         return X.T

@@ -9,7 +9,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
 from .config import STATE_NAMES, ModelParams
 
@@ -93,6 +92,8 @@ def discretise(model: LinearModel, dt_s: float, method: str = "euler") -> Linear
     if method == "euler":
         return LinearModel(np.eye(n) + dt_s * model.A, dt_s * model.B, model.states)
     if method == "zoh":
+        from scipy.linalg import expm    # here: every node process imports this module, few need it
+
         M = np.zeros((n + p, n + p))
         M[:n, :n], M[:n, n:] = model.A, model.B
         E = expm(M * dt_s)
