@@ -336,41 +336,30 @@ def _alive(pid):
     return state != "Z"
 
 
-def test_stale_shared_memory_rule(tmp_path):
-    """A segment or port goes (with its lock file, and a port's semaphore) when its lock file
-    can be locked and is older than min_age_s; a locked (live) one, a young one and a file
-    without a lock stay."""
+def test_stale_segment_rule(tmp_path):
+    """A segment goes when its lock file can be locked and is older than min_age_s; a locked
+    (live) one and a young one stay; ports stay whatever their lock says (Fast DDS rebuilds a
+    dead one, and removing one under a live sender broke later runs: cupball_ros.shm)."""
     import fcntl
 
-    from cupball_ros.shm import remove_stale_files
+    from cupball_ros.shm import remove_stale_segments
 
-    segments = {"live": "fastrtps_0123456789abcdef", "dead": "fastrtps_fedcba9876543210",
-                "young": "fastrtps_00000000ffffffff"}
-    ports = {"live": ("fastrtps_port7411", "_el"), "dead": ("fastrtps_port7413", "_el"),
-             "dead shared": ("fastrtps_port7415", "_sl"), "young": ("fastrtps_port7417", "_el")}
-    for name in segments.values():
+    names = {"live": "fastrtps_0123456789abcdef", "dead": "fastrtps_fedcba9876543210",
+             "young": "fastrtps_00000000ffffffff"}
+    port = ["fastrtps_port7413", "fastrtps_port7413_el", "sem.fastrtps_port7413_mutex"]
+    for name in names.values():
         (tmp_path / name).write_bytes(b"\0" * 64)
         (tmp_path / f"{name}_el").touch()
-    for name, lock in ports.values():
-        (tmp_path / name).write_bytes(b"\0" * 64)
-        (tmp_path / f"{name}{lock}").touch()
-        (tmp_path / f"sem.{name}_mutex").touch()
-    (tmp_path / "fastrtps_port7419").touch()       # a port nobody listens on yet: not ours to judge
+    for name in port:
+        (tmp_path / name).touch()
     old = time.time() - 60
-    for lock in [f"{segments[k]}_el" for k in ("live", "dead")] + [
-            "".join(ports[k]) for k in ("live", "dead", "dead shared")]:
-        os.utime(tmp_path / lock, (old, old))
-    with open(tmp_path / f"{segments['live']}_el", "rb") as seg, open(tmp_path / "".join(ports["live"]), "rb") as port:
-        fcntl.flock(seg, fcntl.LOCK_EX)            # the owners are alive
-        fcntl.flock(port, fcntl.LOCK_SH)
-        assert remove_stale_files(tmp_path, min_age_s=10.0) == 3
+    for f in [f"{names['live']}_el", f"{names['dead']}_el", *port]:
+        os.utime(tmp_path / f, (old, old))
+    with open(tmp_path / f"{names['live']}_el", "rb") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)           # the owner is alive
+        assert remove_stale_segments(tmp_path, min_age_s=10.0) == 1
     left = sorted(p.name for p in tmp_path.iterdir())
-    kept = [segments["live"], f"{segments['live']}_el", segments["young"], f"{segments['young']}_el",
-            "fastrtps_port7419"]
-    for key in ("live", "young"):
-        name, lock = ports[key]
-        kept += [name, name + lock, f"sem.{name}_mutex"]
-    assert left == sorted(kept)
+    assert left == sorted([names["live"], f"{names['live']}_el", names["young"], f"{names['young']}_el", *port])
 
 
 def test_nodes_and_joining_tools_share_the_middleware_settings(monkeypatch):

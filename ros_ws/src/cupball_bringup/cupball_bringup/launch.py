@@ -44,7 +44,7 @@ from cupball_core.problem import solve_scenario
 from cupball_core.scenario import Scenario
 from cupball_ros.host import HEARTBEAT_ENV, LAUNCHER_PID_ENV, LINK_TIMEOUT_S
 from cupball_ros.dds import domain_environment
-from cupball_ros.shm import remove_stale_files
+from cupball_ros.shm import remove_stale_segments
 
 from .parameters import check_parameters, ros_arg_parameters
 
@@ -260,7 +260,7 @@ def run_graph(out: str | Path, internal_model: str = "full", block: int = 3, run
             if p.stdout:
                 p.stdout.close()
         lease.release()
-        remove_stale_files()
+        remove_stale_segments()
     if failure:
         failure = "; ".join([failure, *(f"{name}: {c}" for name in hear_out if (c := _complaints(logs[name])))])
         raise GraphError(f"{failure} (run {run_id}, ROS_DOMAIN_ID {lease.domain_id}); partial "

@@ -5,8 +5,8 @@ A process that joins without the run's Fast DDS profile can miss the run altoget
 it up: measured with ``cupball_bringup.echo`` started 1.5 s before a 2-run graph under pytest,
 8 of 19 runs, the echo learned of at most 3 of the run's 6 nodes, lost them again when their
 20 s lease ran out and received nothing, while the run took 39 s instead of 5 until the echo
-gave up; with the profile 12 of 12 passed, and 30 of 30 with the launcher's clean-up of stale
-ports as well (README, "Known upstream issues"). The variables are read when rclpy
+gave up; with the profile 12 of 12 passed, and 30 of 30 in a later series (README, "Known
+upstream issues"). The variables are read when rclpy
 initialises, and the profile file once per process, when its first participant is created:
 set them before.
 """
