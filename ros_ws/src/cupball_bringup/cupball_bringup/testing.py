@@ -10,9 +10,10 @@ In your ``conftest.py``: ``pytest_plugins = ["cupball_bringup.testing"]``; then:
 folder of pytest's ``tmp_path_factory`` (one per call, kept with pytest's usual retention),
 on its own ROS domain with localhost discovery, and returns the ``Recording`` it wrote
 (``allow_partial=False``: an incomplete run is an error). ``out=`` overrides the folder.
-A subscriber of your own that watches the run from the test process gets the run's middleware
-settings (``cupball_ros.dds.MIDDLEWARE``, set by the fixture) and joins with
-``rclpy.init(domain_id=...)``, the domain ``run_graph``'s ``announce`` callback is given.
+A subscriber of your own that watches the run from the test process (in a thread: the call
+blocks until the run ends) gets the run's middleware settings (``cupball_ros.dds.MIDDLEWARE``,
+set by the fixture) and joins with ``rclpy.init(domain_id=N)``, N being what the
+``announce=`` callback is called with.
 """
 from __future__ import annotations
 
