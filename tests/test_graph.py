@@ -338,8 +338,8 @@ def _alive(pid):
 
 def test_stale_segment_rule(tmp_path):
     """A segment goes when its lock file can be locked and is older than min_age_s; a locked
-    (live) one and a young one stay; ports stay whatever their lock says (Fast DDS rebuilds a
-    dead one, and removing one under a live sender broke later runs: cupball_ros.shm)."""
+    (live) one and a young one stay; ports stay whatever their lock says (removing dead ones under
+    live senders broke later runs: cupball_ros.shm)."""
     import fcntl
 
     from cupball_ros.shm import remove_stale_segments

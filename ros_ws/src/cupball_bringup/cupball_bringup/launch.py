@@ -43,7 +43,7 @@ from cupball_core.outputs import prepare_output_dir
 from cupball_core.problem import solve_scenario
 from cupball_core.scenario import Scenario
 from cupball_ros.host import HEARTBEAT_ENV, LAUNCHER_PID_ENV, LINK_TIMEOUT_S
-from cupball_ros.dds import domain_environment
+from cupball_ros.dds import apply_domain
 from cupball_ros.shm import remove_stale_segments
 
 from .parameters import check_parameters, ros_arg_parameters
@@ -131,13 +131,12 @@ class DomainLease:
 
 
 def ros_environment(domain_id: int, heartbeat_s: float = 0.5) -> dict[str, str]:
-    """Environment of every node process: the run domain's settings (``dds.domain_environment``),
+    """Environment of every node process: the run domain's settings (``dds.apply_domain``),
     the launcher's PID and the heartbeat period (s)."""
     env = dict(os.environ)
-    env.update(domain_environment(domain_id), **{LAUNCHER_PID_ENV: str(os.getpid()),
-                                                 HEARTBEAT_ENV: f"{heartbeat_s:.6g}"})
+    apply_domain(env, domain_id)
+    env.update({LAUNCHER_PID_ENV: str(os.getpid()), HEARTBEAT_ENV: f"{heartbeat_s:.6g}"})
     env.setdefault("ROS_LOG_DIR", str(Path(tempfile.gettempdir()) / "cupball-ros-log"))
-    env.pop("ROS_LOCALHOST_ONLY", None)
     return env
 
 

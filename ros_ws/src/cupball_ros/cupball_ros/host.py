@@ -174,7 +174,7 @@ def _leave(code: int) -> NoReturn:
     Fast DDS 2.14 the main thread spins in ``DomainParticipant::set_listener`` holding the mutex
     the discovery thread waits for (README, "Known upstream issues"). By now everything that
     matters is done: subscribers have acknowledged this node's messages and files are closed.
-    The kernel reclaims the rest; the launcher removes the shared-memory segments and ports the
+    The kernel reclaims the rest; the launcher removes the shared-memory segments the
     participant leaves in /dev/shm.
     """
     for stream in (sys.stdout, sys.stderr):
